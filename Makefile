@@ -1,0 +1,36 @@
+# cosot: `make demo` runs the main job, `make test` the test suite. Both set up
+# everything they need (a virtual environment in .venv, the FMUs in fmus/build).
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+INSTALLED := $(VENV)/.installed
+
+.PHONY: all install build demo test bench clean distclean
+
+all: demo
+
+$(INSTALLED): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $@
+
+install: $(INSTALLED)
+
+build: $(INSTALLED)
+	$(BIN)/cosot build
+
+demo: build
+	$(BIN)/cosot demo
+
+test: build
+	$(BIN)/python -m pytest -q
+
+bench: build
+	$(BIN)/python benchmarks/run.py
+
+clean:
+	rm -rf fmus/build runs benchmarks/out
+
+distclean: clean
+	rm -rf $(VENV) *.egg-info

@@ -1,0 +1,260 @@
+"""`cosot check FMU`: FMPy's validation plus the project's own checks, through real FMI calls.
+
+The checks are the promises every cosot FMU makes (DESIGN.md §3): a default
+experiment runs, the FMU state rolls back bit-identically (copy and
+serialization), a NaN input is rejected with a message naming the variable,
+and an output cannot be set. For FMUs from other tools the last two are cosot
+conventions and are reported as such.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+from ctypes import byref
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+
+
+@dataclass
+class Finding:
+    name: str
+    ok: bool
+    detail: str = ""
+
+
+class Instance:
+    """One co-simulation instance of an FMI 2.0 or 3.0 FMU, with its log captured.
+
+    Values are read and written by variable name; in FMI 2.0 a port ``p`` of
+    size n is the scalars ``p[1]``..``p[n]``, in FMI 3.0 one array.
+    """
+
+    def __init__(self, fmu: str | Path, unzipdir: str | Path | None = None, name: str = "instance",
+                 logging_on: bool = False):
+        self.fmu = Path(fmu)
+        self.md = read_model_description(str(self.fmu))
+        self.version = int(self.md.fmiVersion[0])
+        self._own_dir = unzipdir is None
+        self.unzipdir = str(unzipdir) if unzipdir else extract(str(self.fmu))
+        self.log: list[tuple[int, str]] = []
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.ports = _ports(self.md, self.version)
+        ident = self.md.coSimulation.modelIdentifier
+        if self.version == 2:
+            from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+            from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+            from fmpy.fmi2 import calloc, free
+            from fmpy.logging import addLoggerProxy
+
+            self.raw = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir, modelIdentifier=ident,
+                                 instanceName=name)
+            cb = fmi2CallbackFunctions()
+            cb.logger = fmi2CallbackLoggerTYPE(self._log2)
+            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            addLoggerProxy(byref(cb))
+            self._callbacks = cb
+            self.raw.instantiate(callbacks=cb, loggingOn=logging_on)
+        else:
+            from fmpy.fmi3 import FMU3Slave
+
+            self.raw = FMU3Slave(guid=self.md.guid, unzipDirectory=self.unzipdir, modelIdentifier=ident,
+                                 instanceName=name)
+            self.raw.instantiate(loggingOn=logging_on, logMessage=self._log3)
+        self.time = 0.0
+
+    def _log2(self, env, instance_name, status, category, message):
+        self.log.append((status, message.decode(errors="replace")))
+
+    def _log3(self, env, status, category, message):
+        self.log.append((status, message.decode(errors="replace")))
+
+    @property
+    def last_error(self) -> str:
+        errors = [m for s, m in self.log if s >= 3]
+        return errors[-1] if errors else ""
+
+    def initialize(self, start: float = 0.0, stop: float | None = None, values: dict | None = None) -> None:
+        if self.version == 2:
+            self.raw.setupExperiment(startTime=start, stopTime=stop)
+        for name, value in (values or {}).items():
+            self.set(name, value)
+        if self.version == 2:
+            self.raw.enterInitializationMode()
+        else:
+            self.raw.enterInitializationMode(startTime=start, stopTime=stop)
+        self.raw.exitInitializationMode()
+        self.time = start
+
+    def step(self, h: float) -> None:
+        self.raw.doStep(currentCommunicationPoint=self.time, communicationStepSize=h)
+        self.time += h
+
+    def _refs(self, name: str) -> tuple[list[int], int]:
+        vrs, size = self.ports[name]
+        return vrs, size
+
+    def get(self, name: str) -> np.ndarray:
+        vrs, size = self._refs(name)
+        if self.version == 2:
+            return np.array(self.raw.getReal(vrs))
+        return np.array(self.raw.getFloat64(vrs, nValues=size))
+
+    def set(self, name: str, value) -> None:
+        vrs, size = self._refs(name)
+        values = np.broadcast_to(np.asarray(value, dtype=float), (size,)).tolist()
+        if self.version == 2:
+            self.raw.setReal(vrs, values)
+        else:
+            self.raw.setFloat64(vrs, values)
+
+    def get_state(self):
+        return self.raw.getFMUState() if self.version == 3 else self.raw.getFMUstate()
+
+    def set_state(self, state) -> None:
+        self.raw.setFMUState(state) if self.version == 3 else self.raw.setFMUstate(state)
+
+    def free_state(self, state) -> None:
+        self.raw.freeFMUState(state) if self.version == 3 else self.raw.freeFMUstate(state)
+
+    def serialize(self, state) -> bytes:
+        return bytes(self.raw.serializeFMUState(state) if self.version == 3 else self.raw.serializeFMUstate(state))
+
+    def deserialize(self, data: bytes):
+        return self.raw.deserializeFMUState(data) if self.version == 3 else self.raw.deSerializeFMUstate(data)
+
+    def free(self) -> None:
+        if self.raw is not None:
+            self.raw.freeInstance()
+            self.raw = None
+        if self._own_dir:
+            shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+
+def _ports(md, version: int) -> dict[str, tuple[list[int], int]]:
+    """Port name -> (value references to pass, number of values)."""
+    ports: dict[str, tuple[list[int], int]] = {}
+    for v in md.modelVariables:
+        if version == 2 and v.name.endswith("]") and "[" in v.name:
+            base = v.name[: v.name.index("[")]
+            vrs, n = ports.get(base, ([], 0))
+            ports[base] = (vrs + [v.valueReference], n + 1)
+        else:
+            size = 1
+            if version == 3 and v.dimensions:
+                size = math.prod(int(d.start) for d in v.dimensions)
+            ports[v.name] = ([v.valueReference], size)
+    return ports
+
+
+def _outputs_and_inputs(inst: Instance):
+    outs = sorted({_base(v.name) for v in inst.md.modelVariables if v.causality == "output"})
+    ins = sorted({_base(v.name) for v in inst.md.modelVariables if v.causality == "input"})
+    return outs, ins
+
+
+def _base(name: str) -> str:
+    return name[: name.index("[")] if name.endswith("]") and "[" in name else name
+
+
+def check_fmu(path: str | Path, steps: int = 20) -> list[Finding]:
+    """Run every check on one FMU; never raises for a bad FMU, it reports."""
+    path = Path(path)
+    findings: list[Finding] = []
+    problems = validate_fmu(str(path))
+    findings.append(Finding("fmpy.validation.validate_fmu", not problems, "; ".join(problems)))
+    if problems:
+        return findings
+    md = read_model_description(str(path))
+    if md.coSimulation is None:
+        findings.append(Finding("co-simulation interface", False, "the FMU has no CoSimulation element"))
+        return findings
+    exp = md.defaultExperiment
+    h = float(exp.stepSize) if exp is not None and exp.stepSize else 1e-3
+    tmp = tempfile.mkdtemp(prefix="cosot-check-")
+    try:
+        extract(str(path), tmp)
+        findings += _run_checks(path, tmp, h, steps)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return findings
+
+
+def _run_checks(path: Path, unzipdir: str, h: float, steps: int) -> list[Finding]:
+    out: list[Finding] = []
+    inst = None
+    try:
+        inst = Instance(path, unzipdir)
+        inst.initialize()
+        outs, ins = _outputs_and_inputs(inst)
+        for _ in range(steps):
+            inst.step(h)
+        ok = all(np.all(np.isfinite(inst.get(o))) for o in outs)
+        out.append(Finding(f"simulate {steps} steps of {h:g} s", ok, "" if ok else "non-finite outputs"))
+
+        state = inst.get_state()
+        t0 = inst.time
+        inst.step(h), inst.step(h)
+        first = np.concatenate([inst.get(o) for o in outs]) if outs else np.zeros(0)
+        inst.set_state(state)
+        inst.time = t0
+        inst.step(h), inst.step(h)
+        second = np.concatenate([inst.get(o) for o in outs]) if outs else np.zeros(0)
+        same = first.tobytes() == second.tobytes()
+        out.append(Finding("get/set FMU state: rerun is bit-identical", same))
+
+        data = inst.serialize(state)
+        restored = inst.deserialize(data)
+        inst.set_state(restored)
+        inst.time = t0
+        inst.step(h), inst.step(h)
+        third = np.concatenate([inst.get(o) for o in outs]) if outs else np.zeros(0)
+        out.append(Finding("serialize/deserialize FMU state: rerun is bit-identical",
+                           first.tobytes() == third.tobytes()))
+        inst.free_state(state)
+        inst.free_state(restored)
+
+        if ins:
+            name = ins[0]
+            try:
+                inst.set(name, float("nan"))
+                out.append(Finding("NaN input rejected (cosot convention)", False, "a NaN was accepted"))
+            except FMICallException:
+                named = f"'{name}" in inst.last_error
+                out.append(Finding("NaN input rejected, naming the variable (cosot convention)", named,
+                                   inst.last_error))
+        if outs:
+            try:
+                inst.set(outs[0], 0.0)
+                out.append(Finding("setting an output is an error", False, "the FMU accepted it"))
+            except FMICallException:
+                out.append(Finding("setting an output is an error", True))
+        inst.raw.reset()
+        out.append(Finding("reset after errors", True))
+    except Exception as exc:  # the FMU misbehaved: report, do not crash
+        detail = f"{type(exc).__name__}: {exc}"
+        if inst is not None and inst.last_error:
+            detail += f" (FMU log: {inst.last_error})"
+        out.append(Finding("FMI calls", False, detail))
+    finally:
+        if inst is not None:
+            try:
+                inst.free()
+            except Exception as exc:
+                out.append(Finding("free instance", False, str(exc)))
+    return out
+
+
+def report(path: str | Path, findings: list[Finding]) -> tuple[bool, str]:
+    ok = all(f.ok for f in findings)
+    lines = [f"{'PASS' if f.ok else 'FAIL'}  {f.name}" + (f": {f.detail}" if f.detail and not f.ok else "")
+             for f in findings]
+    verdict = f"{Path(path).name}: {'OK' if ok else 'NOT OK'} ({sum(f.ok for f in findings)}/{len(findings)} checks passed)"
+    return ok, "\n".join(lines + [verdict])

@@ -1,0 +1,57 @@
+"""Kernel kind 2: a Modelica model -> casadi ODE (models/modelica) -> fixed-step entity spec.
+
+The ODE ``xdot = f(t, x, u, p)`` from rumoca's flattened DAE is wrapped in a
+classical Runge-Kutta step; the FMU runs ceil(h / substep) of them per doStep,
+with ``substep`` [s] an extra parameter of the FMU.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from ..models.modelica import translate
+from .spec import CasadiKernel, EntitySpec, Parameter, Port
+
+
+def rk4_step(ode: ca.Function, np_model: int) -> ca.Function:
+    """step(t, h, x, u, p) -> x_next: one RK4 step of h; p's last element (the substep) is unused."""
+    nx, nu = ode.numel_in(1), ode.numel_in(2)
+    t, h = ca.SX.sym("t"), ca.SX.sym("h")
+    x, u, p = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", np_model + 1)
+    pm = p[:np_model]
+    k1 = ode(t, x, u, pm)
+    k2 = ode(t + h / 2, x + h / 2 * k1, u, pm)
+    k3 = ode(t + h / 2, x + h / 2 * k2, u, pm)
+    k4 = ode(t + h, x + h * k3, u, pm)
+    x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("step", [t, h, x, u, p], [x_next], ["t", "h", "x", "u", "p"], ["x_next"])
+
+
+def spec_from_modelica(path, model: str, name: str, *, substep: float = 1e-3, default_step: float = 0.005,
+                       default_stop: float = 10.0) -> EntitySpec:
+    """An entity spec from a Modelica model; ``substep`` [s] is the default internal step."""
+    m = translate.load(path, model)
+    np_model = sum(v.size for v in m.parameters)
+    t, x = ca.SX.sym("t"), ca.SX.sym("x", sum(v.size for v in m.states))
+    u = ca.SX.sym("u", sum(v.size for v in m.inputs))
+    p = ca.SX.sym("p", np_model + 1)
+    output = ca.Function("output", [t, x, u, p], [m.output(t, x, u, p[:np_model])], ["t", "x", "u", "p"], ["y"])
+    init = ca.Function("init", [p], [m.init(p[:np_model])], ["p"], ["x0"])
+    parameters = tuple(
+        Parameter(v.name, v.size, v.unit, v.start,
+                  min=-float("inf") if v.min is None else v.min,
+                  max=float("inf") if v.max is None else v.max,
+                  description=v.description)
+        for v in m.parameters
+    ) + (Parameter("substep", 1, "s", substep, min=1e-7, max=1.0,
+                   description="internal fixed step of the RK4 integrator [s]"),)
+    return EntitySpec(
+        name=name,
+        description=m.description or f"Modelica model {m.name}",
+        inputs=tuple(Port(v.name, v.size, v.unit, v.description, v.start) for v in m.inputs),
+        outputs=tuple(Port(v.name, v.size, v.unit, v.description) for v in m.outputs),
+        parameters=parameters,
+        kernel=CasadiKernel(init, rk4_step(m.ode, np_model), output, substep="substep"),
+        default_step=default_step,
+        default_stop=default_stop,
+    )
