@@ -289,7 +289,9 @@ def build(spec: EntitySpec, *, root: Path | None = None, force: bool = False,
         binary = obj / f"fmi{v}" / f"{spec.name}.so"
         binary.parent.mkdir()
         link = [CC, "-shared", "-fvisibility=hidden", "-o", str(binary), *objects, str(obj / (Path(API[v]).stem + ".o"))]
-        link += ["-Wl,-rpath,$ORIGIN", *libs, "-lm"]
+        if libs:  # shipped next to the binary
+            link += ["-Wl,-rpath,$ORIGIN", *libs]
+        link.append("-lm")
         _run(link, f"linking the FMI {v}.0 binary of {spec.name}")
         xml = md.fmi2(spec, token, [s for s in sources if s != API[3]]) if v == 2 else md.fmi3(spec, token)
         version_sources = [s for s in sources if s != API[5 - v]]
