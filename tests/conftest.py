@@ -55,3 +55,44 @@ def human_fmus():
     from cosot.fmus import entities
 
     return build(entities.spec("human"))
+
+
+def _scalar_spec(name, description, output_expr, *, with_state=False, inputs=("u",), params=()):
+    """A one-output entity written inline: output_expr(t, x, u, p) -> y; optional Euler integrator state."""
+    t, h = ca.SX.sym("t"), ca.SX.sym("h")
+    nx = 1 if with_state else 0
+    x, u, p = ca.SX.sym("x", nx), ca.SX.sym("u", len(inputs)), ca.SX.sym("p", len(params))
+    init = ca.Function("init", [p], [ca.SX.zeros(nx) if not with_state else p[0]])
+    x_next = x + h * u[0] if with_state else ca.SX.zeros(0)
+    step = ca.Function("step", [t, h, x, u, p], [x_next])
+    output = ca.Function("output", [t, x, u, p], [output_expr(t, x, u, p)])
+    return EntitySpec(
+        name=name, description=description,
+        inputs=tuple(Port(n, 1, "", n) for n in inputs),
+        outputs=(Port("y", 1, "", "output"),),
+        parameters=tuple(Parameter(n, 1, "", v) for n, v in params),
+        kernel=CasadiKernel(init, step, output), default_step=0.01, default_stop=1.0,
+    )
+
+
+def toy_specs():
+    nan = float("nan")
+    return [
+        # x' = u by explicit Euler, y = x (no direct feedthrough)
+        _scalar_spec("integ", "integrator", lambda t, x, u, p: x[0], with_state=True, params=(("x0", 1.0),)),
+        # y = -a u (direct feedthrough)
+        _scalar_spec("gain", "gain", lambda t, x, u, p: -p[0] * u[0], params=(("a", 2.0),)),
+        # y = k u + c (direct feedthrough), for algebraic loops
+        _scalar_spec("affine", "affine map", lambda t, x, u, p: p[0] * u[0] + p[1], params=(("k", 0.5), ("c", 1.0))),
+        # y = time (no inputs)
+        _scalar_spec("clock", "clock", lambda t, x, u, p: t, inputs=()),
+        # y = t until 0.5 s, then NaN: the runtime turns it into an FMI error
+        _scalar_spec("fails", "fails at 0.5 s", lambda t, x, u, p: ca.if_else(t < 0.5 - 1e-9, t, nan), inputs=()),
+    ]
+
+
+@pytest.fixture(scope="session")
+def toys(tmp_path_factory):
+    """name -> BuildResult of the small test entities, built once per session."""
+    root = tmp_path_factory.mktemp("toys")
+    return {spec.name: build(spec, root=root) for spec in toy_specs()}

@@ -1,0 +1,105 @@
+"""The Python API: ``load_system(path).run(...) -> RunResult`` with the traces as numpy arrays."""
+
+from __future__ import annotations
+
+import copy
+import datetime
+import os
+import platform
+import shutil
+from importlib import metadata
+from pathlib import Path
+
+from .master import Master, RunResult
+from .plan import build_plan
+from .recorder import write_summary
+from .system import ConfigError, Origin, System
+
+
+def build_root() -> Path:
+    """Where cosot's own FMUs are found by entity name: fmus/build (or $COSOT_BUILD_DIR)."""
+    env = os.environ.get("COSOT_BUILD_DIR")
+    return Path(env) if env else Path(__file__).resolve().parent.parent / "fmus" / "build"
+
+
+def read_system(path: str | Path) -> System:
+    path = Path(path)
+    if path.suffix.lower() in (".ssp", ".ssd"):
+        from .ssp import read_ssp
+
+        return read_ssp(path)
+    if path.suffix.lower() != ".toml":
+        raise ConfigError(Origin(str(path)), "a system is a .toml graph file or an .ssp/.ssd file")
+    from .toml_config import load_toml
+
+    return load_toml(path)
+
+
+class LoadedSystem:
+    """A system read from a graph file, ready to run (FMUs are loaded at each run)."""
+
+    def __init__(self, system: System):
+        self.system = system
+
+    @property
+    def name(self) -> str:
+        return self.system.name
+
+    def with_overrides(self, *, stop_time: float | None = None, step: float | None = None,
+                       master: str | None = None, set: dict[str, object] | None = None) -> "LoadedSystem":
+        s = copy.deepcopy(self.system)
+        origin = Origin("command line")
+        if stop_time is not None:
+            if stop_time <= s.start_time:
+                raise ConfigError(origin, f"--stop-time {stop_time} must be after the start time {s.start_time}")
+            s.stop_time = stop_time
+        if step is not None:
+            if step <= 0:
+                raise ConfigError(origin, f"--step must be > 0, got {step}")
+            s.step = step
+        if master is not None:
+            s.master = master
+        for key, value in (set or {}).items():
+            comp, _, var = key.partition(".")
+            if not var:
+                raise ConfigError(origin, f"--set {key}: write component.parameter=value")
+            try:
+                s.component(comp).parameters[var] = value
+            except KeyError:
+                raise ConfigError(origin, f"--set {key}: no component named '{comp}'") from None
+        return LoadedSystem(s)
+
+    def run(self, out: str | Path | None = None, *, progress: bool = False, **overrides) -> RunResult:
+        """Run; with ``out`` a run folder is written (traces, config copy, summary.json, .rrd)."""
+        system = self.with_overrides(**overrides).system if overrides else self.system
+        plan = build_plan(system, build_root())
+        master = Master(plan)
+        folder = Path(out) if out is not None else None
+        if folder is not None:
+            folder.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(system.source, folder / system.source.name)
+        result = master.run(folder, progress=progress)
+        result.summary["versions"] = _versions()
+        result.summary["config"] = str(system.source)
+        if folder is not None:
+            write_summary(folder, result.summary)
+        return result
+
+
+def load_system(path: str | Path) -> LoadedSystem:
+    return LoadedSystem(read_system(path))
+
+
+def default_run_folder(system_name: str) -> Path:
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{system_name}-{stamp}"
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version(), "machine": platform.machine()}
+    for dist in ("cosot", "fmpy", "numpy", "pyarrow", "rerun-sdk"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
+    return out

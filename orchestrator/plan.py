@@ -1,0 +1,306 @@
+"""Resolve a System against its FMUs: every check done once, every buffer laid out before the run.
+
+The master moves values through one vector ``V``: first every component's
+outputs (component after component, in port order), then one constant slot
+per element of each connected input port. A component's input buffer is
+``take(V, gather)``; an element that is plugged reads a component output,
+one that is not (never plugged, or unplugged by an event) reads its constant
+slot, which holds its start value, the last value it received, or a value an
+event set.
+"""
+
+from __future__ import annotations
+
+import difflib
+import fnmatch
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .fmu import REAL_TYPES, FMUError, Port, Slave, load_model, read_ports
+from .system import Component, ConfigError, Connection, Origin, PortRef, System
+
+
+@dataclass
+class Element:
+    """One scalar of a port: where it sits in its FMU's value list."""
+
+    port: Port
+    index: int  # 0-based within the port
+
+
+@dataclass
+class Unit:
+    comp: Component
+    slave: Slave
+    ports: dict[str, Port]
+    rate: int = 1  # steps every `rate` macro steps
+    out_ports: list[Port] = field(default_factory=list)
+    out_vrs: np.ndarray = None
+    out_offset: int = 0  # into V
+    n_out: int = 0
+    in_ports: list[Port] = field(default_factory=list)  # connected (or pluggable) input ports
+    in_vrs: np.ndarray = None
+    in_offset: dict[str, int] = field(default_factory=dict)  # port -> first position in the input buffer
+    n_in: int = 0
+    gather: np.ndarray = None  # indices into V, one per input-buffer position
+    ubuf: np.ndarray = None
+    feedthrough: dict[str, set[str]] = field(default_factory=dict)  # output port -> input ports
+    wall: float = 0.0
+
+    @property
+    def name(self) -> str:
+        return self.comp.name
+
+
+@dataclass
+class Link:
+    """A connection resolved to positions: V[src] feeds unit `dst`'s input buffer at `dst_pos`."""
+
+    conn: Connection
+    src_unit: int
+    dst_unit: int
+    src: np.ndarray
+    dst_pos: np.ndarray
+    src_port: str
+    dst_port: str
+
+
+@dataclass
+class Plan:
+    system: System
+    units: list[Unit]
+    links: list[Link]  # the initially plugged connections
+    n_values: int  # size of V
+    const_offset: dict[tuple[int, int], int]  # (unit, input position) -> constant slot in V
+    signal_names: list[str]  # names of V's output part, "comp.port[i]"
+
+    def unit(self, name: str) -> Unit:
+        for u in self.units:
+            if u.name == name:
+                return u
+        raise KeyError(name)
+
+
+def _suggest(word: str, choices) -> str:
+    close = difflib.get_close_matches(word, list(choices), n=3)
+    return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+
+
+def element_names(port: Port) -> list[str]:
+    return [port.name] if port.size == 1 else [f"{port.name}[{i + 1}]" for i in range(port.size)]
+
+
+def resolve_fmu(comp: Component, build_root: Path, base: Path) -> Path:
+    """An entity name is looked up in the build folder (FMI 3.0 unless fmi = 2); else a path."""
+    text = comp.fmu
+    if text.endswith(".fmu") or "/" in text:
+        path = Path(text)
+        return path if path.is_absolute() else (base / path).resolve()
+    version = comp.fmi or 3
+    return build_root / f"fmi{version}" / f"{text}.fmu"
+
+
+def _load_units(system: System, build_root: Path) -> list[Unit]:
+    units = []
+    for comp in system.components:
+        path = comp.path or resolve_fmu(comp, build_root, system.source.parent)
+        if not path.exists():
+            hint = (f" (build it with `cosot build {comp.fmu}`)" if not comp.fmu.endswith(".fmu") and "/" not in comp.fmu
+                    else "")
+            raise ConfigError(comp.origin, f"component '{comp.name}': FMU not found: {path}{hint}")
+        try:
+            md, unzipdir = load_model(path)
+        except FMUError as exc:
+            raise ConfigError(comp.origin, f"component '{comp.name}': {exc}") from None
+        version = int(md.fmiVersion[0])
+        if comp.fmi and comp.fmi != version:
+            raise ConfigError(comp.origin, f"component '{comp.name}': fmi = {comp.fmi} but {path.name} is FMI {version}.0")
+        comp.path = path
+        ports = read_ports(md)
+        unit = Unit(comp=comp, slave=Slave(comp.name, path, unzipdir, md), ports=ports)
+        unit.out_ports = [p for p in ports.values() if p.causality == "output" and p.type in REAL_TYPES]
+        _feedthrough(unit, md)
+        units.append(unit)
+    return units
+
+
+def _feedthrough(unit: Unit, md) -> None:
+    inputs = {p.name for p in unit.ports.values() if p.causality == "input"}
+    base = {}
+    for port in unit.ports.values():
+        base.update({n: port.name for n in element_names(port)})
+        base[port.name] = port.name
+    for out in md.outputs:
+        name = base.get(out.variable.name, out.variable.name)
+        deps = unit.feedthrough.setdefault(name, set())
+        if out.dependencies is None:  # not declared: depends on every input
+            deps |= inputs
+        else:
+            deps |= {base.get(v.name, v.name) for v in out.dependencies if base.get(v.name, v.name) in inputs}
+
+
+def _port(units_by_name: dict[str, Unit], ref: PortRef, origin: Origin, causality: str) -> tuple[Unit, Port]:
+    unit = units_by_name.get(ref.component)
+    if unit is None:
+        raise ConfigError(origin, f"unknown component '{ref.component}' in '{ref}'{_suggest(ref.component, units_by_name)}")
+    port = unit.ports.get(ref.port)
+    if port is None:
+        wanted = [p.name for p in unit.ports.values() if p.causality == causality]
+        raise ConfigError(origin, f"'{ref.component}' has no {causality} '{ref.port}'{_suggest(ref.port, wanted)}")
+    if port.causality != causality:
+        raise ConfigError(origin, f"'{ref.component}.{ref.port}' is an {port.causality}, not an {causality}")
+    if port.type not in REAL_TYPES:
+        raise ConfigError(origin, f"'{ref}' is of type {port.type}; only Real/Float64 ports can be connected")
+    if ref.first is not None and ref.last > port.size:
+        raise ConfigError(origin, f"'{ref}' is out of range: '{ref.component}.{ref.port}' has {port.size} elements")
+    return unit, port
+
+
+def _indices(ref: PortRef, port: Port) -> range:
+    return range(0, port.size) if ref.first is None else range(ref.first - 1, ref.last)
+
+
+def check_connection(units_by_name, conn: Connection):
+    su, sp = _port(units_by_name, conn.source, conn.origin, "output")
+    du, dp = _port(units_by_name, conn.target, conn.origin, "input")
+    si, di = _indices(conn.source, sp), _indices(conn.target, dp)
+    if len(si) != len(di):
+        raise ConfigError(conn.origin, f"size mismatch in '{conn}': {len(si)} values feed {len(di)}")
+    if sp.unit and dp.unit and sp.unit != dp.unit:
+        raise ConfigError(conn.origin, f"unit mismatch in '{conn}': '{sp.unit}' feeds '{dp.unit}'")
+    if su is du:
+        raise ConfigError(conn.origin, f"'{conn}' connects '{su.name}' to itself")
+    return su, sp, si, du, dp, di
+
+
+def build_plan(system: System, build_root: Path) -> Plan:
+    units = _load_units(system, build_root)
+    by_name = {u.name: u for u in units}
+    # rates
+    for u in units:
+        h = u.comp.step or system.step
+        ratio = h / system.step
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            raise ConfigError(u.comp.origin, f"component '{u.name}': step {h} s is not an integer multiple of the "
+                                             f"macro step {system.step} s")
+        u.rate = int(round(ratio))
+    # outputs first in V
+    offset = 0
+    names: list[str] = []
+    for u in units:
+        u.out_offset = offset
+        u.n_out = sum(p.size for p in u.out_ports)
+        u.out_vrs = np.array([vr for p in u.out_ports for vr in p.vrs], dtype=np.uint32)
+        offset += u.n_out
+        names += [f"{u.name}.{n}" for p in u.out_ports for n in element_names(p)]
+    # connected (or pluggable) input ports
+    all_conns = list(system.connections) + [c for e in system.events for c in (*e.plug, *e.unplug)]
+    checked = [check_connection(by_name, c) for c in all_conns]
+    for su, sp, si, du, dp, di in checked:
+        if dp.name not in du.in_offset:
+            du.in_offset[dp.name] = du.n_in
+            du.in_ports.append(dp)
+            du.n_in += dp.size
+    const_offset: dict[tuple[int, int], int] = {}
+    index = {id(u): i for i, u in enumerate(units)}
+    for i, u in enumerate(units):
+        u.in_vrs = np.array([vr for p in u.in_ports for vr in p.vrs], dtype=np.uint32)
+        u.ubuf = np.zeros(u.n_in)
+        u.gather = np.zeros(u.n_in, dtype=np.intp)
+        for p in u.in_ports:
+            for k in range(p.size):
+                pos = u.in_offset[p.name] + k
+                const_offset[(i, pos)] = offset
+                u.gather[pos] = offset
+                offset += 1
+    # initially plugged connections; one driver per input element
+    links = []
+    driven: dict[tuple[int, int], Connection] = {}
+    for conn, (su, sp, si, du, dp, di) in zip(all_conns, checked):
+        if conn not in system.connections:
+            continue
+        src = np.array([su.out_offset + _value_offset(su.out_ports, sp) + k for k in si], dtype=np.intp)
+        dst = np.array([du.in_offset[dp.name] + k for k in di], dtype=np.intp)
+        for pos in dst:
+            key = (index[id(du)], int(pos))
+            if key in driven:
+                raise ConfigError(conn.origin, f"'{conn.target}' is already fed by '{driven[key]}' "
+                                               f"({driven[key].origin}); an input has one source")
+            driven[key] = conn
+        links.append(Link(conn, index[id(su)], index[id(du)], src, dst, sp.name, dp.name))
+        du.gather[dst] = src
+    _check_parameters(system, units)
+    _check_inputs_fed(units, driven, index)
+    return Plan(system, units, links, offset, const_offset, names)
+
+
+def _check_inputs_fed(units: list[Unit], driven: dict, index: dict) -> None:
+    """Every input is fed by a connection or has a start value (its own or from the graph file)."""
+    for u in units:
+        given = {k.split("[")[0] for k in u.comp.parameters}
+        for p in u.ports.values():
+            if p.causality != "input" or p.name in given:
+                continue
+            for k, start in enumerate(p.start):
+                pos = u.in_offset.get(p.name)
+                fed = pos is not None and (index[id(u)], pos + k) in driven
+                if start is None and not fed:
+                    raise ConfigError(u.comp.origin, f"input '{u.name}.{element_names(p)[k]}' is neither connected "
+                                                     "nor has a start value; connect it or give it a value in "
+                                                     "the component's parameters")
+
+
+def _value_offset(ports: list[Port], port: Port) -> int:
+    offset = 0
+    for p in ports:
+        if p is port:
+            return offset
+        offset += p.size
+    raise KeyError(port.name)
+
+
+def _check_parameters(system: System, units: list[Unit]) -> None:
+    for u in units:
+        for key, value in u.comp.parameters.items():
+            name = key.split("[")[0]
+            port = u.ports.get(name)
+            if port is None or port.causality not in ("parameter", "input"):
+                settable = [p.name for p in u.ports.values() if p.causality in ("parameter", "input")]
+                raise ConfigError(u.comp.origin, f"component '{u.name}' has no parameter or input '{key}'"
+                                                 f"{_suggest(name, settable)}")
+            values = parameter_values(port, key, value, u.comp.origin)
+            if not all(isinstance(v, float) and math.isfinite(v) for v in values):
+                raise ConfigError(u.comp.origin, f"'{u.name}.{key}': values must be finite numbers")
+
+
+def parameter_values(port: Port, key: str, value, origin: Origin) -> list[float]:
+    """Values for a whole port (a list of its size, or one number broadcast) or for key 'name[i]'."""
+    if "[" in key:
+        if isinstance(value, list):
+            raise ConfigError(origin, f"'{key}' names one element; give one number")
+        return [_num(value, key, origin)]
+    if isinstance(value, list):
+        if len(value) != port.size:
+            raise ConfigError(origin, f"'{port.name}' has {port.size} elements, {len(value)} values given")
+        return [_num(v, key, origin) for v in value]
+    return [_num(value, key, origin)] * port.size
+
+
+def _num(value, key: str, origin: Origin) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(origin, f"'{key}': {value!r} is not a number")
+    return float(value)
+
+
+def recorded(plan: Plan) -> np.ndarray:
+    """Indices into V of the recorded signals (the output part), by the [record] patterns."""
+    patterns = plan.system.record.signals
+    keep = []
+    for i, name in enumerate(plan.signal_names):
+        base = name.split("[")[0]
+        if any(fnmatch.fnmatchcase(name, p) or fnmatch.fnmatchcase(base, p) for p in patterns):
+            keep.append(i)
+    return np.array(keep, dtype=np.intp)
