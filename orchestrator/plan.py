@@ -265,15 +265,16 @@ def _value_offset(ports: list[Port], port: Port) -> int:
 def _check_parameters(system: System, units: list[Unit]) -> None:
     for u in units:
         for key, value in u.comp.parameters.items():
+            origin = u.comp.parameter_origins.get(key, u.comp.origin)
             name = key.split("[")[0]
             port = u.ports.get(name)
             if port is None or port.causality not in ("parameter", "input"):
                 settable = [p.name for p in u.ports.values() if p.causality in ("parameter", "input")]
-                raise ConfigError(u.comp.origin, f"component '{u.name}' has no parameter or input '{key}'"
-                                                 f"{_suggest(name, settable)}")
-            values = parameter_values(port, key, value, u.comp.origin)
+                raise ConfigError(origin, f"component '{u.name}' has no parameter or input '{key}'"
+                                          f"{_suggest(name, settable)}")
+            values = parameter_values(port, key, value, origin)
             if not all(isinstance(v, float) and math.isfinite(v) for v in values):
-                raise ConfigError(u.comp.origin, f"'{u.name}.{key}': values must be finite numbers")
+                raise ConfigError(origin, f"'{u.name}.{key}': values must be finite numbers")
 
 
 def parameter_values(port: Port, key: str, value, origin: Origin) -> list[float]:

@@ -71,6 +71,7 @@ class Component:
     fmi: int | None = None  # 2 or 3; default: 3 if built by cosot, else the FMU's own
     step: float | None = None  # communication step [s]; default: the macro step
     parameters: dict[str, object] = field(default_factory=dict)
+    parameter_origins: dict[str, Origin] = field(default_factory=dict)
     path: Path | None = None  # resolved .fmu path (set by the loader)
 
 

@@ -55,16 +55,22 @@ class Locator:
         return Origin(file, line or self.tables.get((table, index)))
 
 
+def loc_keys(loc: Locator, index: int) -> set[str]:
+    return {key for (table, i, key) in loc.keys if table == "components" and i == index}
+
+
 def _suggest(word: str, choices) -> str:
     close = difflib.get_close_matches(word, list(choices), n=1)
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
-def _check_keys(data: dict, allowed: set[str], origin: Origin, what: str) -> None:
+def _check_keys(data: dict, allowed: set[str], origin: Origin, what: str, where=None) -> None:
+    """where(key) -> the key's own Origin, when the locator knows it."""
     for key in data:
         if key not in allowed:
-            raise ConfigError(origin, f"unknown key '{key}' in {what}{_suggest(key, allowed)}; "
-                                      f"allowed: {', '.join(sorted(allowed))}")
+            at = where(key) if where else origin
+            raise ConfigError(at, f"unknown key '{key}' in {what}{_suggest(key, allowed)}; "
+                                  f"allowed: {', '.join(sorted(allowed))}")
 
 
 def _number(value, origin: Origin, what: str, positive: bool = False) -> float:
@@ -106,13 +112,13 @@ def load_toml(path: str | Path) -> System:
         message = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc))
         raise ConfigError(Origin(file, line), f"invalid TOML: {message}") from None
     loc = Locator(text)
-    _check_keys(data, TOP_KEYS, Origin(file), "the graph file")
+    _check_keys(data, TOP_KEYS, Origin(file), "the graph file", lambda k: loc.origin(file, k))
 
     settings = data.get("system", {})
     so = loc.origin(file, "system")
     if not isinstance(settings, dict):
         raise ConfigError(so, "[system] must be a table")
-    _check_keys(settings, SYSTEM_KEYS, so, "[system]")
+    _check_keys(settings, SYSTEM_KEYS, so, "[system]", lambda k: loc.origin(file, "system", 0, k))
 
     def skey(key):
         return loc.origin(file, "system", 0, key)
@@ -155,7 +161,7 @@ def load_toml(path: str | Path) -> System:
     seen: dict[str, Origin] = {}
     for i, item in enumerate(components):
         origin = loc.origin(file, "components", i)
-        _check_keys(item, COMPONENT_KEYS, origin, "[[components]]")
+        _check_keys(item, COMPONENT_KEYS, origin, "[[components]]", lambda k: loc.origin(file, "components", i, k))
         for key in ("name", "fmu"):
             if not isinstance(item.get(key), str) or not item.get(key):
                 raise ConfigError(origin, f"the component has no '{key}' (a non-empty string)")
@@ -178,6 +184,8 @@ def load_toml(path: str | Path) -> System:
         if not isinstance(params, dict):
             raise ConfigError(origin, "parameters must be a table of name = value")
         comp.parameters = dict(params)
+        comp.parameter_origins = {k: loc.origin(file, "components", i, k if k in loc_keys(loc, i) else "parameters")
+                                  for k in params}
         system.components.append(comp)
 
     connections = data.get("connections", [])
@@ -191,7 +199,7 @@ def load_toml(path: str | Path) -> System:
         raise ConfigError(Origin(file), "events must be an array of tables [[events]]")
     for i, item in enumerate(events):
         origin = loc.origin(file, "events", i)
-        _check_keys(item, EVENT_KEYS, origin, "[[events]]")
+        _check_keys(item, EVENT_KEYS, origin, "[[events]]", lambda k: loc.origin(file, "events", i, k))
         if not isinstance(item.get("when"), str):
             raise ConfigError(origin, "the event has no 'when' condition (a string such as \"pg.walking < 0.5\")")
         ev = Event(when=item["when"], origin=loc.origin(file, "events", i, "when"), name=str(item.get("name", "")),
@@ -211,7 +219,7 @@ def load_toml(path: str | Path) -> System:
     ro = loc.origin(file, "record")
     if not isinstance(rec, dict):
         raise ConfigError(ro, "[record] must be a table")
-    _check_keys(rec, RECORD_KEYS, ro, "[record]")
+    _check_keys(rec, RECORD_KEYS, ro, "[record]", lambda k: loc.origin(file, "record", 0, k))
     record = Record()
     if "signals" in rec:
         if not isinstance(rec["signals"], list) or not all(isinstance(s, str) for s in rec["signals"]):
