@@ -201,6 +201,23 @@ class Slave:
             return self._get(self.component, vrs.ctypes.data, len(vrs), values.ctypes.data)
         return self._get(self.component, vrs.ctypes.data, len(vrs), values.ctypes.data, len(values))
 
+    def fast_calls(self, in_vrs: np.ndarray, ubuf: np.ndarray, out_vrs: np.ndarray, out_address: int,
+                   n_out: int):
+        """(set, set_args, step, step_tail, get, get_args): the hot loop calls
+        ``set(*set_args)``, ``step(component, t, h, *step_tail)``, ``get(*get_args)`` on raw addresses,
+        so no ctypes or numpy object is made per call."""
+        c = self.component
+        if self.version == 2:
+            set_args = (c, in_vrs.ctypes.data, len(in_vrs), ubuf.ctypes.data)
+            get_args = (c, out_vrs.ctypes.data, len(out_vrs), out_address)
+            tail = (1,)
+        else:
+            set_args = (c, in_vrs.ctypes.data, len(in_vrs), ubuf.ctypes.data, len(ubuf))
+            get_args = (c, out_vrs.ctypes.data, len(out_vrs), out_address, n_out)
+            p = self._flag_ptrs
+            tail = (True, p[0], p[1], p[2], self._last_ptr)
+        return self._set, set_args, self._step, tail, self._get, get_args
+
     def do_step(self, t: float, h: float) -> int:
         if self.version == 2:
             return self._step(self.component, t, h, 1)

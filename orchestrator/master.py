@@ -8,6 +8,7 @@ allocated in the loop. Events are checked after each macro step.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import sys
 import time
@@ -137,6 +138,7 @@ class Master:
             slot = self.plan.const_offset[(unit_index, int(pos))]
             self.V[slot] = self.V[src]  # the input keeps the last value it received
             unit.gather[pos] = slot
+        self._refresh_gather(unit_index)
 
     def _plug(self, conn: Connection) -> None:
         key = (str(conn.source), str(conn.target))
@@ -156,6 +158,7 @@ class Master:
         link = Link(conn, plan.units.index(su), di, src, dst, sp.name, dp.name)
         self.plugged[key] = link
         du.gather[dst] = src
+        self._refresh_gather(di)
 
     def _set_variable(self, unit: Unit, port, var: str, value, event: Event) -> None:
         values = parameter_values(port, var, value, event.origin)
@@ -208,6 +211,7 @@ class Master:
             unit.slave.exit_initialization()
         for i, unit in enumerate(self.plan.units):
             self._read_outputs(unit, i, system.start_time)
+        self._prepare_fast_path()
 
     def _exchange_in(self, unit: Unit, i: int, t: float, init: bool = False) -> None:
         if unit.n_in == 0:
@@ -228,28 +232,57 @@ class Master:
         return SimulationError(f"component '{unit.name}' failed {what} at t = {t:.6g} s" +
                                (f": {log}" if log else ""), unit.name, t, log)
 
-    def _macro_step(self, n: int, t: float) -> None:
-        units, V, h = self.plan.units, self.V, self.h
-        clock = time.perf_counter
-        if self.jacobi:
-            for i in self.order:
-                unit = units[i]
-                if n % unit.rate == 0 and unit.n_in:
-                    np.take(V, unit.gather, out=unit.ubuf)
+    def _prepare_fast_path(self) -> None:
+        """One tuple per component with everything the step loop needs, as raw addresses."""
+        V = self.V
+        self._fast = []
         for i in self.order:
-            unit = units[i]
-            if n % unit.rate:
+            unit = self.plan.units[i]
+            out_address = V.ctypes.data + 8 * unit.out_offset
+            calls = unit.slave.fast_calls(unit.in_vrs, unit.ubuf, unit.out_vrs, out_address, unit.n_out)
+            self._fast.append([unit, unit.rate, self.h * unit.rate, unit.slave.component, None, *calls])
+            self._refresh_gather(i)
+
+    def _refresh_gather(self, unit_index: int) -> None:
+        """Gather by one memmove when the inputs read one contiguous run of V, else numpy.take."""
+        unit = self.plan.units[unit_index]
+        for entry in getattr(self, "_fast", ()):
+            if entry[0] is unit:
+                g = unit.gather
+                if unit.n_in == 0:
+                    entry[4] = None
+                elif np.array_equal(g, np.arange(g[0], g[0] + len(g))):
+                    entry[4] = (self.V.ctypes.data + 8 * int(g[0]), unit.ubuf.ctypes.data, 8 * len(g))
+                else:
+                    entry[4] = (unit.gather, unit.ubuf)
+
+    def _gather(self, mode) -> None:
+        if len(mode) == 3:
+            ctypes.memmove(mode[1], mode[0], mode[2])
+        else:
+            np.take(self.V, mode[0], out=mode[1])
+
+    def _macro_step(self, n: int, t: float) -> None:
+        clock = time.perf_counter
+        gather = self._gather
+        if self.jacobi:  # every component reads the values of the last communication point
+            for entry in self._fast:
+                if entry[4] is not None and n % entry[1] == 0:
+                    gather(entry[4])
+        jacobi = self.jacobi
+        for entry in self._fast:
+            unit, rate, h, component, mode, set_, set_args, step, tail, get, get_args = entry
+            if n % rate:
                 continue
             t0 = clock()
-            slave = unit.slave
-            if unit.n_in:
-                if not self.jacobi:
-                    np.take(V, unit.gather, out=unit.ubuf)
-                if slave.set_values(unit.in_vrs, unit.ubuf) > 1:
+            if mode is not None:
+                if not jacobi:
+                    gather(mode)
+                if set_(*set_args) > 1:
                     raise self._failure(unit, t, "setting its inputs")
-            if slave.do_step(t, h * unit.rate) > 1:
+            if step(component, t, h, *tail) > 1:
                 raise self._failure(unit, t, "in doStep")
-            if unit.n_out and slave.get_values(unit.out_vrs, V[unit.out_offset: unit.out_offset + unit.n_out]) > 1:
+            if unit.n_out and get(*get_args) > 1:
                 raise self._failure(unit, t, "reading its outputs")
             unit.wall += clock() - t0
 
