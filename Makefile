@@ -22,6 +22,7 @@ build: $(INSTALLED)
 
 demo: build
 	$(BIN)/cosot demo
+	$(BIN)/cosot run configs/hand_admittance.toml --out runs/demo
 
 test: build
 	$(BIN)/python -m pytest -q

@@ -30,8 +30,17 @@ def human() -> EntitySpec:
     return spec_from_modelica(MODELICA / "HumanOperator.mo", "HumanOperator", "human", default_stop=20.0)
 
 
+def coupling() -> EntitySpec:
+    """The soft wrist coupling of DESIGN.md §2 without the robot: the wrench a leader's hand exerts
+    on a follower's hand through a spring-damper (models/modelica/WristCoupling.mo)."""
+    from .modelica import spec_from_modelica
+
+    return spec_from_modelica(MODELICA / "WristCoupling.mo", "WristCoupling", "coupling")
+
+
 ENTITIES: dict[str, Callable[[], EntitySpec]] = {
     "admittance": admittance,
+    "coupling": coupling,
     "human": human,
 }
 

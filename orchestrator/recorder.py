@@ -30,6 +30,8 @@ class Recorder:
         self._csv = None
         self._rerun = None
         folder.mkdir(parents=True, exist_ok=True)
+        if fmt == "parquet":  # imported here, not at the first flush inside the step loop
+            import pyarrow.parquet  # noqa: F401
         self.traces_path = folder / ("traces.parquet" if fmt == "parquet" else "traces.csv")
         self.rrd_path = folder / "recording.rrd" if rerun else None
         if rerun:
