@@ -36,10 +36,16 @@ def read_system(path: str | Path) -> System:
 
 
 class LoadedSystem:
-    """A system read from a graph file, ready to run (FMUs are loaded at each run)."""
+    """A system read from a graph file, ready to run (FMUs are loaded at each run).
 
-    def __init__(self, system: System):
+    ``command_parsers`` maps an FMU's model name to a function turning its
+    ``parsecmd`` string into parameter values; the orchestrator knows no
+    entity, so they come from the caller (the CLI passes cosot's own).
+    """
+
+    def __init__(self, system: System, command_parsers: dict | None = None):
         self.system = system
+        self.command_parsers = dict(command_parsers or {})
 
     @property
     def name(self) -> str:
@@ -67,12 +73,12 @@ class LoadedSystem:
                 s.component(comp).parameters[var] = value
             except KeyError:
                 raise ConfigError(origin, f"--set {key}: no component named '{comp}'") from None
-        return LoadedSystem(s)
+        return LoadedSystem(s, self.command_parsers)
 
     def run(self, out: str | Path | None = None, *, progress: bool = False, **overrides) -> RunResult:
         """Run; with ``out`` a run folder is written (traces, config copy, summary.json, .rrd)."""
         system = self.with_overrides(**overrides).system if overrides else self.system
-        plan = build_plan(system, build_root())
+        plan = build_plan(copy.deepcopy(system), build_root(), self.command_parsers)
         master = Master(plan)
         folder = Path(out) if out is not None else None
         if folder is not None:
@@ -86,8 +92,8 @@ class LoadedSystem:
         return result
 
 
-def load_system(path: str | Path) -> LoadedSystem:
-    return LoadedSystem(read_system(path))
+def load_system(path: str | Path, command_parsers: dict | None = None) -> LoadedSystem:
+    return LoadedSystem(read_system(path), command_parsers)
 
 
 def default_run_folder(system_name: str) -> Path:

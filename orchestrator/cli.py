@@ -77,7 +77,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             return 2
         overrides[key.strip()] = _parse_value(value.strip())
     try:
-        system = load_system(args.config).with_overrides(stop_time=args.stop_time, step=args.step,
+        from ..fmus.entities import COMMAND_PARSERS
+
+        system = load_system(args.config, COMMAND_PARSERS).with_overrides(stop_time=args.stop_time, step=args.step,
                                                          master=args.master, set=overrides)
         if not args.no_build:
             _build_entities(system.system)

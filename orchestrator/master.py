@@ -72,6 +72,9 @@ class Master:
                               "iteration)")
         self.iterate = bool(self.loops)
         self.events = [self._compile_event(e) for e in system.events]
+        n_out = sum(u.n_out for u in plan.units)
+        self._outputs = self.V[:n_out]  # a view: the outputs part of V
+        self._zeros = np.zeros(n_out)
         self.plugged: dict[tuple[str, str], Link] = {(str(l.conn.source), str(l.conn.target)): l for l in plan.links}
         self.iterations = 0
 
@@ -308,13 +311,15 @@ class Master:
             u.slave.free_state(s)
 
     def _check_finite(self, t: float) -> None:
-        outputs = self.V[: sum(u.n_out for u in self.plan.units)]
-        if not np.isfinite(outputs).all():
-            k = int(np.argmin(np.isfinite(outputs)))
-            name = self.plan.signal_names[k]
-            unit = self.plan.unit(name.split(".")[0])
-            raise SimulationError(f"signal '{name}' is not finite ({outputs[k]}) at t = {t:.6g} s", unit.name, t,
-                                  unit.slave.last_messages())
+        # one dot product: NaN or Inf anywhere makes it NaN (0 * inf = nan); only then search
+        if math.isfinite(self._outputs.dot(self._zeros)):
+            return
+        outputs = self._outputs
+        k = int(np.argmin(np.isfinite(outputs)))
+        name = self.plan.signal_names[k]
+        unit = self.plan.unit(name.split(".")[0])
+        raise SimulationError(f"signal '{name}' is not finite ({outputs[k]}) at t = {t:.6g} s", unit.name, t,
+                              unit.slave.last_messages())
 
     def run(self, folder: Path | None, progress: bool = True) -> RunResult:
         plan, system = self.plan, self.plan.system

@@ -176,8 +176,34 @@ def check_connection(units_by_name, conn: Connection):
     return su, sp, si, du, dp, di
 
 
-def build_plan(system: System, build_root: Path) -> Plan:
+CommandParser = "Callable[[str], dict[str, object]]"
+
+
+def _apply_commands(units: list[Unit], parsers: dict) -> None:
+    """parsecmd: an entity's own command language turned into parameter values by the parser
+    registered for its model name; explicit `parameters` win over commands."""
+    for u in units:
+        if u.comp.commands is None:
+            continue
+        model = u.slave.md.modelName
+        parser = parsers.get(model)
+        if parser is None:
+            known = ", ".join(sorted(parsers)) or "none"
+            raise ConfigError(u.comp.commands_origin, f"component '{u.name}': no command parser for model "
+                                                      f"'{model}' (parsecmd is known for: {known})")
+        try:
+            values = parser(u.comp.commands)
+        except ValueError as exc:
+            raise ConfigError(u.comp.commands_origin, f"component '{u.name}': parsecmd: {exc}") from None
+        for key, value in values.items():
+            if key not in u.comp.parameters:
+                u.comp.parameters[key] = value
+                u.comp.parameter_origins[key] = u.comp.commands_origin
+
+
+def build_plan(system: System, build_root: Path, command_parsers: dict | None = None) -> Plan:
     units = _load_units(system, build_root)
+    _apply_commands(units, command_parsers or {})
     by_name = {u.name: u for u in units}
     # rates
     for u in units:

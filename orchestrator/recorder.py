@@ -42,10 +42,10 @@ class Recorder:
             self._rerun.save(str(self.rrd_path))
 
     def record(self, t: float, V: np.ndarray) -> None:
-        row = self.block[self.rows]
-        row[0] = t
-        np.take(V, self.indices, out=row[1:])
-        self.rows += 1
+        r = self.rows
+        self.block[r, 0] = t
+        V.take(self.indices, out=self.block[r, 1:])
+        self.rows = r + 1
         if self.rows == BLOCK:
             self.flush()
 

@@ -72,6 +72,8 @@ class Component:
     step: float | None = None  # communication step [s]; default: the macro step
     parameters: dict[str, object] = field(default_factory=dict)
     parameter_origins: dict[str, Origin] = field(default_factory=dict)
+    commands: str | None = None  # entity-specific command string (paper 000's `parsecmd`)
+    commands_origin: Origin | None = None
     path: Path | None = None  # resolved .fmu path (set by the loader)
 
 

@@ -12,7 +12,7 @@ from .system import Component, ConfigError, Connection, Event, Origin, PortRef, 
 
 SYSTEM_KEYS = {"name", "start_time", "stop_time", "step", "master", "order", "algebraic_loops", "tolerance",
                "max_iterations"}
-COMPONENT_KEYS = {"name", "fmu", "fmi", "step", "parameters"}
+COMPONENT_KEYS = {"name", "fmu", "fmi", "step", "parameters", "parsecmd"}
 CONNECTION_KEYS = {"from", "to"}
 EVENT_KEYS = {"name", "when", "set", "plug", "unplug", "once"}
 RECORD_KEYS = {"signals", "format", "interval", "rerun"}
@@ -180,6 +180,12 @@ def load_toml(path: str | Path) -> System:
             comp.fmi = item["fmi"]
         if "step" in item:
             comp.step = _number(item["step"], loc.origin(file, "components", i, "step"), "step", positive=True)
+        if "parsecmd" in item:
+            if not isinstance(item["parsecmd"], str):
+                raise ConfigError(loc.origin(file, "components", i, "parsecmd"),
+                                  "parsecmd must be a command string such as \":singlesupporttime 0.78\"")
+            comp.commands = item["parsecmd"]
+            comp.commands_origin = loc.origin(file, "components", i, "parsecmd")
         params = item.get("parameters", {})
         if not isinstance(params, dict):
             raise ConfigError(origin, "parameters must be a table of name = value")
