@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import datetime
 import os
 import platform
@@ -53,7 +52,7 @@ class LoadedSystem:
 
     def with_overrides(self, *, stop_time: float | None = None, step: float | None = None,
                        master: str | None = None, set: dict[str, object] | None = None) -> "LoadedSystem":
-        s = copy.deepcopy(self.system)
+        s = self.system.copy()
         origin = Origin("command line")
         if stop_time is not None:
             if stop_time <= s.start_time:
@@ -78,7 +77,7 @@ class LoadedSystem:
     def run(self, out: str | Path | None = None, *, progress: bool = False, **overrides) -> RunResult:
         """Run; with ``out`` a run folder is written (traces, config copy, summary.json, .rrd)."""
         system = self.with_overrides(**overrides).system if overrides else self.system
-        plan = build_plan(copy.deepcopy(system), build_root(), self.command_parsers)
+        plan = build_plan(system.copy(), build_root(), self.command_parsers)
         master = Master(plan)
         folder = Path(out) if out is not None else None
         if folder is not None:

@@ -19,7 +19,9 @@ import numpy as np
 
 from .events import compile_condition
 from .graph import algebraic_loops, format_cycle, gauss_seidel_order
-from .plan import Link, Plan, Unit, _indices, _value_offset, parameter_values, recorded
+from .plan import Link, Plan, Unit, _indices, _value_offset, parameter_values, recorded, remove_dirs
+from .native import Unit as NativeUnit
+from .native import load_stepper
 from .recorder import Recorder
 from .system import ConfigError, Connection, Event
 
@@ -246,6 +248,36 @@ class Master:
             self._fast.append([unit, unit.rate, self.h * unit.rate, unit.slave.component, None, *calls])
             self._refresh_gather(i)
 
+        self._native = None
+        lib = load_stepper()
+        if lib is not None:
+            units = (NativeUnit * len(self._fast))()
+            for k, entry in enumerate(self._fast):
+                unit, rate, h = entry[0], entry[1], entry[2]
+                set_, set_args, step, _, get, get_args = entry[5:]
+                units[k] = NativeUnit(
+                    version=unit.slave.version, rate=rate, h=h, component=unit.slave.component,
+                    set=ctypes.cast(set_, ctypes.c_void_p).value, step=ctypes.cast(step, ctypes.c_void_p).value,
+                    get=ctypes.cast(get, ctypes.c_void_p).value,
+                    in_vrs=unit.in_vrs.ctypes.data, n_in_vrs=len(unit.in_vrs), ubuf=unit.ubuf.ctypes.data,
+                    n_in=unit.n_in, gather=unit.gather.ctypes.data,  # modified in place by plug/unplug
+                    out_vrs=unit.out_vrs.ctypes.data, n_out_vrs=len(unit.out_vrs), out=get_args[3],
+                    n_out=unit.n_out, wall=0.0)
+            self._native = (lib.cs_macro_step, units, len(units), self.V.ctypes.data, int(self.jacobi),
+                            ctypes.c_int(0))
+
+    def _native_step(self, n: int, t: float) -> None:
+        fn, units, count, V, jacobi, status = self._native
+        rc = fn(units, count, V, n, t, jacobi, ctypes.byref(status))
+        if rc:
+            unit = self._fast[rc // 4 - 1][0]
+            raise self._failure(unit, t, ("setting its inputs", "in doStep", "reading its outputs")[rc % 4 - 1])
+
+    def _collect_native_walls(self) -> None:
+        if self._native is not None:
+            for entry, native in zip(self._fast, self._native[1]):
+                entry[0].wall = native.wall
+
     def _refresh_gather(self, unit_index: int) -> None:
         """Gather by one memmove when the inputs read one contiguous run of V, else numpy.take."""
         unit = self.plan.units[unit_index]
@@ -296,7 +328,7 @@ class Master:
         previous = self.V.copy()
         system = self.plan.system
         for k in range(system.max_iterations):
-            self._macro_step(n, t)
+            (self._native_step if self._native else self._macro_step)(n, t)
             self.iterations += 1
             change = np.max(np.abs(self.V - previous)) if self.V.size else 0.0
             if change <= system.tolerance * (1.0 + np.max(np.abs(self.V), initial=0.0)):
@@ -338,7 +370,7 @@ class Master:
             self._initialize()
             rec.record(t, self.V)
             loop0 = time.perf_counter()
-            step = self._iterated_step if self.iterate else self._macro_step
+            step = self._iterated_step if self.iterate else (self._native_step if self._native else self._macro_step)
             for n in range(n_steps):
                 step(n, t)
                 t = system.start_time + (n + 1) * self.h
@@ -366,10 +398,13 @@ class Master:
                                     failing.name if failing else None, t, failing.slave.last_messages() if failing else "")
         finally:
             loop = time.perf_counter() - loop0 if loop0 is not None else 0.0
+            if getattr(self, "_native", None) is not None:
+                self._collect_native_walls()
             bar.close()
             rec.close()
             for unit in plan.units:
                 unit.slave.terminate_and_free()
+            remove_dirs(plan.unzip_dirs)
         wall = time.perf_counter() - wall0
         times, traces = rec.traces()
         summary = self._summary(status, error, t, wall, loop)
@@ -384,6 +419,7 @@ class Master:
             "status": status,
             "master": "jacobi" if self.jacobi else "gauss-seidel",
             "order": [plan.units[i].name for i in self.order],
+            "step_loop": "c" if getattr(self, "_native", None) is not None else "python",
             "start_time": plan.system.start_time,
             "stop_time": plan.system.stop_time,
             "step": self.h,

@@ -76,6 +76,7 @@ class Plan:
     n_values: int  # size of V
     const_offset: dict[tuple[int, int], int]  # (unit, input position) -> constant slot in V
     signal_names: list[str]  # names of V's output part, "comp.port[i]"
+    unzip_dirs: list[str] = field(default_factory=list)  # removed when the run ends
 
     def unit(self, name: str) -> Unit:
         for u in self.units:
@@ -103,8 +104,11 @@ def resolve_fmu(comp: Component, build_root: Path, base: Path) -> Path:
     return build_root / f"fmi{version}" / f"{text}.fmu"
 
 
-def _load_units(system: System, build_root: Path) -> list[Unit]:
+def _load_units(system: System, build_root: Path, unzip_dirs: list[str]) -> list[Unit]:
+    """Each distinct FMU is extracted once and its instances share the folder, unless it says it can
+    be instantiated only once per process (then every instance gets its own copy of the binary)."""
     units = []
+    extracted: dict[Path, tuple] = {}
     for comp in system.components:
         path = comp.path or resolve_fmu(comp, build_root, system.source.parent)
         if not path.exists():
@@ -112,7 +116,13 @@ def _load_units(system: System, build_root: Path) -> list[Unit]:
                     else "")
             raise ConfigError(comp.origin, f"component '{comp.name}': FMU not found: {path}{hint}")
         try:
-            md, unzipdir = load_model(path)
+            if path.resolve() in extracted:
+                md, unzipdir = extracted[path.resolve()]
+            else:
+                md, unzipdir = load_model(path)
+                unzip_dirs.append(unzipdir)
+                if not md.coSimulation.canBeInstantiatedOnlyOncePerProcess:
+                    extracted[path.resolve()] = (md, unzipdir)
         except FMUError as exc:
             raise ConfigError(comp.origin, f"component '{comp.name}': {exc}") from None
         version = int(md.fmiVersion[0])
@@ -202,7 +212,23 @@ def _apply_commands(units: list[Unit], parsers: dict) -> None:
 
 
 def build_plan(system: System, build_root: Path, command_parsers: dict | None = None) -> Plan:
-    units = _load_units(system, build_root)
+    unzip_dirs: list[str] = []
+    try:
+        return _build_plan(system, build_root, command_parsers, unzip_dirs)
+    except BaseException:
+        remove_dirs(unzip_dirs)
+        raise
+
+
+def remove_dirs(dirs: list[str]) -> None:
+    import shutil
+
+    for d in dirs:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def _build_plan(system: System, build_root: Path, command_parsers, unzip_dirs: list[str]) -> Plan:
+    units = _load_units(system, build_root, unzip_dirs)
     _apply_commands(units, command_parsers or {})
     by_name = {u.name: u for u in units}
     # rates
@@ -245,8 +271,9 @@ def build_plan(system: System, build_root: Path, command_parsers: dict | None = 
     # initially plugged connections; one driver per input element
     links = []
     driven: dict[tuple[int, int], Connection] = {}
+    plugged = {id(c) for c in system.connections}
     for conn, (su, sp, si, du, dp, di) in zip(all_conns, checked):
-        if conn not in system.connections:
+        if id(conn) not in plugged:
             continue
         src = np.array([su.out_offset + _value_offset(su.out_ports, sp) + k for k in si], dtype=np.intp)
         dst = np.array([du.in_offset[dp.name] + k for k in di], dtype=np.intp)
@@ -260,7 +287,7 @@ def build_plan(system: System, build_root: Path, command_parsers: dict | None = 
         du.gather[dst] = src
     _check_parameters(system, units)
     _check_inputs_fed(units, driven, index)
-    return Plan(system, units, links, offset, const_offset, names)
+    return Plan(system, units, links, offset, const_offset, names, unzip_dirs)
 
 
 def _check_inputs_fed(units: list[Unit], driven: dict, index: dict) -> None:

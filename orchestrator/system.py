@@ -9,7 +9,7 @@ that an error names the file and line.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 
@@ -125,6 +125,15 @@ class System:
     tolerance: float = 1e-10
     max_iterations: int = 50
     settings_origin: Origin | None = None
+
+    def copy(self) -> "System":
+        """A copy whose settings and components can change without touching this one
+        (connections and events are shared: nothing downstream modifies them)."""
+        components = [replace(c, parameters=dict(c.parameters), parameter_origins=dict(c.parameter_origins))
+                      for c in self.components]
+        return replace(self, components=components, connections=list(self.connections), events=list(self.events),
+                       record=replace(self.record, signals=list(self.record.signals)),
+                       order=list(self.order) if self.order is not None else None)
 
     def component(self, name: str) -> Component:
         for c in self.components:

@@ -276,3 +276,18 @@ def test_graph_command_writes_dot(toys, tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 0
     assert '"integ" -> "gain" [label="y -> u"]' in proc.stdout and proc.stdout.startswith("digraph")
+
+
+def test_c_and_python_step_loops_give_identical_traces(toys, tmp_path, monkeypatch):
+    """The C macro step (orchestrator/native/stepper.c) and the Python loop are the same algorithm."""
+    config = write(tmp_path, _loop(toys, "gauss-seidel"))
+    jacobi = write(tmp_path, _loop(toys, "jacobi"), "jacobi.toml")
+    results = {}
+    for loop in ("c", "python"):
+        monkeypatch.setenv("COSOT_MASTER_LOOP", loop)
+        results[loop] = [load_system(c).run() for c in (config, jacobi)]
+        assert all(r.summary["step_loop"] == loop for r in results[loop])
+    for a, b in zip(results["c"], results["python"]):
+        assert a.traces.keys() == b.traces.keys()
+        for name in a.traces:
+            assert np.array_equal(a[name], b[name]), name
