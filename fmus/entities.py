@@ -71,6 +71,14 @@ def footsteps() -> EntitySpec:
     return from_description(footstep_decider_entity("footsteps"))
 
 
+def robot() -> EntitySpec:
+    """Talos in MuJoCo: the robot plant (fmus/plant)."""
+    from .build import build_root
+    from .plant import robot_spec
+
+    return robot_spec(build_root())
+
+
 def pg_commands(text: str) -> dict[str, list[float]]:
     """`parsecmd` of the pattern generator (paper 000's `pg.parsecmd :singlesupporttime 0.780`):
     the commands' parameters, with the preview gains recomputed for the new height and tick."""
@@ -90,6 +98,7 @@ ENTITIES: dict[str, Callable[[], EntitySpec]] = {
     "footsteps": footsteps,
     "human": human,
     "pg": pg,
+    "robot": robot,
 }
 
 
