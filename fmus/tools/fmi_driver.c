@@ -3,7 +3,8 @@
  *   cycles N   instantiate, initialize, step, roll back, serialize, free -- N times
  *              (run under valgrind to prove the runtime leaks nothing)
  *   bench N    N doSteps of one instance, timed with a monotonic clock; prints
- *              ns per doStep and per (set inputs, doStep, get outputs)
+ *              ns per doStep and per (set inputs, doStep, get outputs), the inputs
+ *              being set to the values they start with (read back from the FMU)
  *
  * usage: fmi_driver VERSION LIBRARY TOKEN RESOURCES MODE N STEP [in=VR,VR,...] [out=VR,VR,...]
  * In FMI 3.0 each VR names one scalar variable or a whole array; `in`/`out`
@@ -135,12 +136,12 @@ static int run2(void *lib, const char *token, const char *resources, const char 
         return 0;
     }
     fmi2Component c = start2(&a, token, resources);
+    CHECK(a.get(c, in_vr, n_in, in_buf));
     double t = 0.0, t0 = now();
     for (long i = 0; i < n; i++, t += h) CHECK(a.step(c, t, h, fmi2True));
     double step_only = (now() - t0) / (double)n;
     t0 = now();
     for (long i = 0; i < n; i++, t += h) {
-        for (size_t k = 0; k < n_in; k++) in_buf[k] = 1e-3 * (double)(i & 1023);
         CHECK(a.set(c, in_vr, n_in, in_buf));
         CHECK(a.step(c, t, h, fmi2True));
         CHECK(a.get(c, out_vr, n_out, out_buf));
@@ -219,12 +220,12 @@ static int run3(void *lib, const char *token, const char *resources, const char 
         return 0;
     }
     fmi3Instance c = start3(&a, token, resources);
+    CHECK(a.get(c, in_vr, n_in, in_buf, in_values));
     double t = 0.0, t0 = now();
     for (long i = 0; i < n; i++, t += h) CHECK(a.step(c, t, h, fmi3True, &event, &terminate, &early, &last));
     double step_only = (now() - t0) / (double)n;
     t0 = now();
     for (long i = 0; i < n; i++, t += h) {
-        for (size_t k = 0; k < in_values; k++) in_buf[k] = 1e-3 * (double)(i & 1023);
         CHECK(a.set(c, in_vr, n_in, in_buf, in_values));
         CHECK(a.step(c, t, h, fmi3True, &event, &terminate, &early, &last));
         CHECK(a.get(c, out_vr, n_out, out_buf, out_values));
