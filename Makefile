@@ -28,6 +28,7 @@ test: build
 	$(BIN)/python -m pytest -q
 
 bench: build
+	$(BIN)/python -m pip install --quiet cmeel-eigen==3.4.1
 	$(BIN)/python benchmarks/run.py
 
 clean:
