@@ -291,3 +291,46 @@ def test_c_and_python_step_loops_give_identical_traces(toys, tmp_path, monkeypat
         assert a.traces.keys() == b.traces.keys()
         for name in a.traces:
             assert np.array_equal(a[name], b[name]), name
+
+
+def test_ctrl_c_stops_the_run_and_keeps_what_was_recorded(toys, tmp_path):
+    import signal
+    import time
+
+    config = write(tmp_path, f"""
+[system]
+stop_time = 100000.0
+step = 0.001
+[[components]]
+name = "clock"
+fmu = "{toys['clock'].fmi2}"
+""")
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "cosot.orchestrator.cli", "run", str(config), "--out", str(out),
+                             "--no-build"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while not (out / "traces.parquet").exists() and time.time() < deadline:  # the first block is written
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stdout + stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    table = pq.read_table(out / "traces.parquet")
+    assert table.num_rows >= 2048
+    np.testing.assert_allclose(table.column("clock.y").to_numpy(), table.column("time").to_numpy(), atol=1e-9)
+
+
+def test_info_and_export_ssp_commands(toys, tmp_path):
+    info = subprocess.run([sys.executable, "-m", "cosot.orchestrator.cli", "info", str(toys["gain"].fmi2)],
+                          capture_output=True, text=True)
+    assert info.returncode == 0 and "gain: FMI 2.0 co-simulation" in info.stdout and "a (-) = 2" in info.stdout
+    config = tmp_path / "loop.toml"
+    config.write_text(_loop(toys, "jacobi").replace(str(toys["gain"].fmi3), str(toys["gain"].fmi2)))
+    out = tmp_path / "loop.ssp"
+    proc = subprocess.run([sys.executable, "-m", "cosot.orchestrator.cli", "export-ssp", str(config), str(out),
+                           "--no-build"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    a, b = load_system(config).run(), load_system(out).run()
+    np.testing.assert_array_equal(a["integ.y"], b["integ.y"])
