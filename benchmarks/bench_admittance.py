@@ -18,7 +18,7 @@ from machine import describe  # noqa: E402
 
 from cosot.fmus import entities  # noqa: E402
 from cosot.fmus.build import build  # noqa: E402
-from cosot.fmus.check import Instance  # noqa: E402
+from cosot.orchestrator.check import Instance  # noqa: E402
 from cosot.fmus.tools.driver import compile_driver, parse_bench, run_driver  # noqa: E402
 
 N_C = 2_000_000

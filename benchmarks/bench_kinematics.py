@@ -53,6 +53,8 @@ import numpy as np
 import pinocchio as pin
 
 from cosot.models.robot import codegen, symbolic, talos
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import describe as machine  # noqa: E402
 
 REPEATS = 7
 TARGET_SECONDS_PER_REPEAT = 0.15
@@ -185,18 +187,6 @@ extern "C" void pin_eval(const double* q_in, const double* va, double* mass, dou
 def harness_velocity(nv: int) -> np.ndarray:
     """The fixed v (also used as a) fed to every rnea call."""
     return 0.01 * (np.arange(nv) % 17) - 0.08
-
-
-def machine() -> str:
-    cpu = platform.processor() or "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}"
 
 
 def first_line(cmd: list[str]) -> str:

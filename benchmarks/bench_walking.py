@@ -28,6 +28,8 @@ from cosot.models.walking import codegen, reference
 from cosot.models.walking import footsteps as fs
 from cosot.models.walking import pattern_generator as pg
 from cosot.models.walking.simulate import run_kernel
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import describe as machine  # noqa: E402
 
 HARNESS = r"""
 #include <stdio.h>
@@ -106,20 +108,6 @@ int main(int argc, char **argv) {
     return 0;
 }
 """
-
-
-def machine() -> str:
-    cpu = platform.processor() or "?"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    gcc = subprocess.run(["gcc", "--version"], capture_output=True, text=True).stdout.splitlines()[0]
-    return (f"{platform.node()} | {cpu} | {platform.system()} {platform.release()} | Python "
-            f"{platform.python_version()} | numpy {np.__version__} | casadi {ca.__version__} | {gcc}")
 
 
 def scenario_states(f, p):

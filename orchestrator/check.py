@@ -9,10 +9,8 @@ conventions and are reported as such.
 
 from __future__ import annotations
 
-import math
 import shutil
 import tempfile
-from ctypes import byref
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +18,8 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
+
+from .fmu import Slave, read_ports
 
 
 @dataclass
@@ -32,8 +32,9 @@ class Finding:
 class Instance:
     """One co-simulation instance of an FMI 2.0 or 3.0 FMU, with its log captured.
 
-    Values are read and written by variable name; in FMI 2.0 a port ``p`` of
-    size n is the scalars ``p[1]``..``p[n]``, in FMI 3.0 one array.
+    Values are read and written by port name (a port ``p`` of size n is the
+    scalars ``p[1]``..``p[n]`` in FMI 2.0, one array in FMI 3.0); ``raw`` is
+    FMPy's FMU2Slave/FMU3Slave for everything else.
     """
 
     def __init__(self, fmu: str | Path, unzipdir: str | Path | None = None, name: str = "instance",
@@ -43,38 +44,12 @@ class Instance:
         self.version = int(self.md.fmiVersion[0])
         self._own_dir = unzipdir is None
         self.unzipdir = str(unzipdir) if unzipdir else extract(str(self.fmu))
-        self.log: list[tuple[int, str]] = []
-        self.variables = {v.name: v for v in self.md.modelVariables}
-        self.ports = _ports(self.md, self.version)
-        ident = self.md.coSimulation.modelIdentifier
-        if self.version == 2:
-            from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-            from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
-            from fmpy.fmi2 import calloc, free
-            from fmpy.logging import addLoggerProxy
-
-            self.raw = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir, modelIdentifier=ident,
-                                 instanceName=name)
-            cb = fmi2CallbackFunctions()
-            cb.logger = fmi2CallbackLoggerTYPE(self._log2)
-            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            addLoggerProxy(byref(cb))
-            self._callbacks = cb
-            self.raw.instantiate(callbacks=cb, loggingOn=logging_on)
-        else:
-            from fmpy.fmi3 import FMU3Slave
-
-            self.raw = FMU3Slave(guid=self.md.guid, unzipDirectory=self.unzipdir, modelIdentifier=ident,
-                                 instanceName=name)
-            self.raw.instantiate(loggingOn=logging_on, logMessage=self._log3)
+        self.slave = Slave(name, self.fmu, self.unzipdir, self.md)
+        self.log = self.slave.log
+        self.ports = {p.name: (p.vrs, p.size) for p in read_ports(self.md).values()}
+        self.slave.instantiate(logging_on)
+        self.raw = self.slave.fmu
         self.time = 0.0
-
-    def _log2(self, env, instance_name, status, category, message):
-        self.log.append((status, message.decode(errors="replace")))
-
-    def _log3(self, env, status, category, message):
-        self.log.append((status, message.decode(errors="replace")))
 
     @property
     def last_error(self) -> str:
@@ -136,22 +111,6 @@ class Instance:
             self.raw = None
         if self._own_dir:
             shutil.rmtree(self.unzipdir, ignore_errors=True)
-
-
-def _ports(md, version: int) -> dict[str, tuple[list[int], int]]:
-    """Port name -> (value references to pass, number of values)."""
-    ports: dict[str, tuple[list[int], int]] = {}
-    for v in md.modelVariables:
-        if version == 2 and v.name.endswith("]") and "[" in v.name:
-            base = v.name[: v.name.index("[")]
-            vrs, n = ports.get(base, ([], 0))
-            ports[base] = (vrs + [v.valueReference], n + 1)
-        else:
-            size = 1
-            if version == 3 and v.dimensions:
-                size = math.prod(int(d.start) for d in v.dimensions)
-            ports[v.name] = ([v.valueReference], size)
-    return ports
 
 
 def _outputs_and_inputs(inst: Instance):

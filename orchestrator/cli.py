@@ -32,7 +32,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from ..fmus.check import check_fmu, report
+    from .check import check_fmu, report
 
     status = 0
     for path in args.fmus:

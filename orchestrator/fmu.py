@@ -159,11 +159,11 @@ class Slave:
             self._last_ptr = ctypes.addressof(self._last)
 
     # -- life cycle (through FMPy, which checks every status)
-    def instantiate(self) -> None:
+    def instantiate(self, logging_on: bool = False) -> None:
         if self.version == 2:
-            self.fmu.instantiate(callbacks=self._callbacks)
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         else:
-            self.fmu.instantiate(logMessage=self._log3)
+            self.fmu.instantiate(loggingOn=logging_on, logMessage=self._log3)
         self.component = self.fmu.component
         self.instantiated = True
 

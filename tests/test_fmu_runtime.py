@@ -11,7 +11,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from cosot.fmus.check import Instance, check_fmu
+from cosot.orchestrator.check import Instance, check_fmu
 
 ERROR = 3
 
@@ -272,11 +272,11 @@ def test_instantiate_refuses_wrong_token_and_kind(toy, version):
     if version == 2:
         from fmpy.fmi2 import fmi2CoSimulation, fmi2ModelExchange
 
-        assert not dll.fmi2Instantiate(b"x", fmi2CoSimulation, b"{wrong}", None, ctypes.byref(inst._callbacks),
+        assert not dll.fmi2Instantiate(b"x", fmi2CoSimulation, b"{wrong}", None, ctypes.byref(inst.slave._callbacks),
                                        0, 0)
         assert "does not match" in inst.last_error
         assert not dll.fmi2Instantiate(b"x", fmi2ModelExchange, inst.md.guid.encode(), None,
-                                       ctypes.byref(inst._callbacks), 0, 0)
+                                       ctypes.byref(inst.slave._callbacks), 0, 0)
         assert "co-simulation FMU only" in inst.last_error
         dll.fmi2FreeInstance(None)  # allowed, a no-op
     else:

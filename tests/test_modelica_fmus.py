@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from cosot.fmus.check import Instance
+from cosot.orchestrator.check import Instance
 
 WRENCH = np.array([10.0, -4.0, 2.5, 0.8, -0.3, 0.05])  # N, N.m
 

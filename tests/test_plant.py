@@ -12,7 +12,7 @@ from fmpy.validation import validate_fmu
 
 from cosot.fmus import entities
 from cosot.fmus.build import build
-from cosot.fmus.check import Instance, check_fmu
+from cosot.orchestrator.check import Instance, check_fmu
 from cosot.fmus.tools.driver import compile_driver, parse_bench, run_driver
 from cosot.models.robot import symbolic, talos
 from cosot.orchestrator.api import load_system

@@ -10,7 +10,7 @@ from fmpy.validation import validate_fmu
 
 from cosot.fmus import entities
 from cosot.fmus.build import build
-from cosot.fmus.check import Instance
+from cosot.orchestrator.check import Instance
 from cosot.models.walking import footsteps as fs
 from cosot.models.walking import pattern_generator as pg
 from cosot.models.walking.parsecmd import parse_pg_commands
