@@ -95,6 +95,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for name, wall in s["wall_time_per_component"].items():
         print(f"  {name:<16} {wall:.3f} s")
     print(f"run folder: {out}")
+    if system.system.record.rerun and (out / "traces.parquet").exists():
+        from ..reports.scene import write_scene
+
+        scene = write_scene(out)
+        files = " ".join(str(p) for p in (out / "recording.rrd", scene) if p is not None and p.exists())
+        print(f"rerun recording: {files}  (open with: rerun {files})")
     if result.error is not None:
         print(f"cosot run: {result.error}", file=sys.stderr)
         return 130 if result.status == "interrupted" else 1
