@@ -94,6 +94,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"(real-time factor {s['real_time_factor']:.1f}), master {s['wall_time_master']:.3f} s")
     for name, wall in s["wall_time_per_component"].items():
         print(f"  {name:<16} {wall:.3f} s")
+    from ..reports.walking import walking_figures
+
+    walking = walking_figures(result.time, result.traces)
+    if walking is not None:
+        import json
+
+        result.summary["walking"] = walking
+        (out / "summary.json").write_text(json.dumps(result.summary, indent=2, default=str) + "\n")
+        print(f"  walking: {walking['steps_taken']} steps, fell: {walking['fell']}, ZMP RMS error "
+              f"x {1e3 * walking['zmp_rms_x']:.1f} mm, y {1e3 * walking['zmp_rms_y']:.1f} mm, worst footprint "
+              f"{1e3 * walking['worst_footprint_error']:.1f} mm / {walking['worst_footprint_yaw_error']:.3f} rad")
     print(f"run folder: {out}")
     if system.system.record.rerun and (out / "traces.parquet").exists():
         from ..reports.scene import write_scene

@@ -1,0 +1,76 @@
+"""Walking figures of a run, from its traces: steps, fall, ZMP tracking, footprint errors (paper 001 VI-B).
+
+The pattern generator is the component with ``zmp_ref``, ``left_foot_ref``,
+``right_foot_ref`` and ``support_phase``; the robot the one with ``zmp``,
+``left_foot_pose``, ``right_foot_pose`` and ``fallen`` (cosot's ``pg`` and
+``robot`` FMUs).
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+
+def _find(columns: list[str], ports: tuple[str, ...]) -> str | None:
+    for c in columns:
+        m = re.match(r"^([A-Za-z_][A-Za-z0-9_]*)\.", c)
+        if m and all(any(col.startswith(f"{m.group(1)}.{p}") for col in columns) for p in ports):
+            return m.group(1)
+    return None
+
+
+def _get(traces: dict[str, np.ndarray], comp: str, port: str, size: int) -> np.ndarray:
+    if size == 1 and f"{comp}.{port}" in traces:
+        return np.asarray(traces[f"{comp}.{port}"])[:, None]
+    return np.column_stack([traces[f"{comp}.{port}[{i}]"] for i in range(1, size + 1)])
+
+
+def _yaw(quat_wxyz: np.ndarray) -> np.ndarray:
+    w, x, y, z = quat_wxyz.T
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def walking_figures(time: np.ndarray, traces: dict[str, np.ndarray], settle: float = 0.1) -> dict | None:
+    """The figures, or None when the traces hold no pattern generator and robot.
+
+    settle [s]: a footprint is compared once the planned foot has rested that long on the ground.
+    """
+    columns = list(traces)
+    pg = _find(columns, ("zmp_ref", "left_foot_ref", "right_foot_ref", "support_phase"))
+    robot = _find(columns, ("zmp", "left_foot_pose", "right_foot_pose", "fallen"))
+    if pg is None or robot is None or pg == robot:
+        return None
+    phase = _get(traces, pg, "support_phase", 1)[:, 0]
+    steps = int(np.sum((phase[1:] > 0.5) & (np.abs(phase[1:] - phase[:-1]) > 0.5)))
+    fell = bool(np.max(_get(traces, robot, "fallen", 1)) > 0.5)
+    error = _get(traces, robot, "zmp", 2) - _get(traces, pg, "zmp_ref", 2)
+    out = {
+        "pattern_generator": pg,
+        "robot": robot,
+        "steps_taken": steps,
+        "fell": fell,
+        "zmp_rms_x": float(np.sqrt(np.mean(error[:, 0] ** 2))),
+        "zmp_rms_y": float(np.sqrt(np.mean(error[:, 1] ** 2))),
+        "zmp_max_error": float(np.max(np.linalg.norm(error, axis=1))),
+    }
+    dt = float(np.median(np.diff(time))) if len(time) > 1 else 0.0
+    worst_pos = worst_yaw = 0.0
+    for side in ("left", "right"):
+        planned = _get(traces, pg, f"{side}_foot_ref", 7)
+        actual = _get(traces, robot, f"{side}_foot_pose", 7)
+        grounded = planned[:, 2] < 1e-6
+        # how long the planned foot has rested where it is
+        rest = np.zeros(len(time))
+        for k in range(1, len(time)):
+            still = grounded[k] and np.all(np.abs(planned[k, :2] - planned[k - 1, :2]) < 1e-9)
+            rest[k] = rest[k - 1] + dt if still else 0.0
+        check = rest >= settle
+        if check.any():
+            worst_pos = max(worst_pos, float(np.max(np.linalg.norm(actual[check, :2] - planned[check, :2], axis=1))))
+            dyaw = np.angle(np.exp(1j * (_yaw(actual[check, 3:]) - _yaw(planned[check, 3:]))))
+            worst_yaw = max(worst_yaw, float(np.max(np.abs(dyaw))))
+    out["worst_footprint_error"] = worst_pos
+    out["worst_footprint_yaw_error"] = worst_yaw
+    return out

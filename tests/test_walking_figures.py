@@ -1,0 +1,44 @@
+"""reports/walking.py on traces made by hand: the figures are what they should be."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cosot.reports.walking import walking_figures
+
+
+def _traces(offset=(0.0, 0.0), yaw=0.0):
+    t = np.arange(0, 2.0, 0.005)
+    n = len(t)
+    tr = {}
+    phase = np.where((t > 0.5) & (t < 1.0), 2.0, np.where((t > 1.2) & (t < 1.7), 1.0, 0.0))
+    tr["pg.support_phase"] = phase
+    zmp = np.column_stack([0.1 * t, 0.02 * np.sin(t)])
+    for i in range(2):
+        tr[f"pg.zmp_ref[{i + 1}]"] = zmp[:, i]
+        tr[f"robot.zmp[{i + 1}]"] = zmp[:, i] + offset[i]
+    for side, y in (("left", 0.085), ("right", -0.085)):
+        planned = np.tile([0.0, y, 0.0, 1.0, 0.0, 0.0, 0.0], (n, 1))
+        actual = planned.copy()
+        actual[:, 0] += 0.004
+        actual[:, 3], actual[:, 6] = np.cos(yaw / 2), np.sin(yaw / 2)
+        for i in range(7):
+            tr[f"pg.{side}_foot_ref[{i + 1}]"] = planned[:, i]
+            tr[f"robot.{side}_foot_pose[{i + 1}]"] = actual[:, i]
+    tr["robot.fallen"] = np.zeros(n)
+    return t, tr
+
+
+def test_figures_of_hand_made_traces():
+    t, tr = _traces(offset=(0.01, -0.02), yaw=0.03)
+    f = walking_figures(t, tr)
+    assert f["steps_taken"] == 2 and f["fell"] is False
+    assert abs(f["zmp_rms_x"] - 0.01) < 1e-12 and abs(f["zmp_rms_y"] - 0.02) < 1e-12
+    assert abs(f["worst_footprint_error"] - 0.004) < 1e-12
+    assert abs(f["worst_footprint_yaw_error"] - 0.03) < 1e-9
+
+
+def test_no_figures_without_a_robot():
+    t, tr = _traces()
+    del tr["robot.fallen"]
+    assert walking_figures(t, tr) is None
