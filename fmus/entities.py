@@ -71,6 +71,13 @@ def footsteps() -> EntitySpec:
     return from_description(footstep_decider_entity("footsteps"))
 
 
+def sot() -> EntitySpec:
+    """The Stack of Tasks (paper 000), the walking stack of paper 001 VI-A (models/sot/stacks/walking.toml)."""
+    from ..models.sot import walking_entity
+
+    return from_description(walking_entity("sot"))
+
+
 def robot() -> EntitySpec:
     """Talos in MuJoCo: the robot plant (fmus/plant)."""
     from .build import build_root
@@ -99,6 +106,7 @@ ENTITIES: dict[str, Callable[[], EntitySpec]] = {
     "human": human,
     "pg": pg,
     "robot": robot,
+    "sot": sot,
 }
 
 
