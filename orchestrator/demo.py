@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 
 def run_demo(out: Path) -> int:
     import fmpy
@@ -22,7 +24,8 @@ def run_demo(out: Path) -> int:
                                     output_interval=float(exp.stepSize))
             csv = out / f"{name}_fmi{version}.csv"
             fmpy.util.write_csv(str(csv), res)
-            last = ", ".join(f"{n}={res[n][-1]:.4g}" for n in res.dtype.names[1:4])
+            # FMI 3.0 arrays come back as one column of vectors: show their first element
+            last = ", ".join(f"{n}={np.ravel(res[n][-1])[0]:.4g}" for n in res.dtype.names[1:4])
             print(f"{name} (FMI {version}.0): {len(res)} steps to t = {res['time'][-1]:g} s, {last} ... -> {csv}")
     print(f"results in {out.resolve()}")
     return 0

@@ -44,3 +44,14 @@ def test_hand_admittance_follower_follows_the_leader(tmp_path):
     assert abs(t.column("adm.velocity[1]").to_numpy()[-1]) < 1e-3
     summary = json.loads((out / "summary.json").read_text())
     assert summary["events"]["leader lets go"] == [pytest.approx(17.5)]
+
+
+def test_cosot_demo_simulates_every_fmu_with_fmpy(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "cosot.orchestrator.cli", "demo", "--out", str(tmp_path)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    from cosot.fmus import entities
+
+    for name in entities.ENTITIES:
+        for version in (2, 3):
+            assert (tmp_path / f"{name}_fmi{version}.csv").stat().st_size > 0
