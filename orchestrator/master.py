@@ -48,10 +48,9 @@ class RunResult:
 
 
 class _CompiledEvent:
-    def __init__(self, event: Event, condition, actions):
+    def __init__(self, event: Event, condition):
         self.event = event
         self.condition = condition
-        self.actions = actions
         self.previous = False
         self.fired: list[float] = []
 
@@ -108,7 +107,7 @@ class Master:
         condition = compile_condition(event.when, event.origin, lookup)
         for key in event.set:
             self._resolve_set(key, event)
-        return _CompiledEvent(event, condition, None)
+        return _CompiledEvent(event, condition)
 
     def _resolve_set(self, key: str, event: Event):
         comp, _, var = key.partition(".")
@@ -130,7 +129,7 @@ class Master:
             self._plug(conn)
         for key, value in e.set.items():
             unit, port, var = self._resolve_set(key, e)
-            self._set_variable(unit, port, var, value, e)
+            self._set_variable(unit, port, var, value, e.origin)
         ev.fired.append(t)
 
     def _unplug(self, conn: Connection) -> None:
@@ -165,8 +164,8 @@ class Master:
         du.gather[dst] = src
         self._refresh_gather(di)
 
-    def _set_variable(self, unit: Unit, port, var: str, value, event: Event) -> None:
-        values = parameter_values(port, var, value, event.origin)
+    def _set_variable(self, unit: Unit, port, var: str, value, origin) -> None:
+        values = parameter_values(port, var, value, origin)
         elements = range(port.size) if "[" not in var else [int(var.split("[")[1].rstrip("]")) - 1]
         if port.name in unit.in_offset:  # a pluggable input: its constant slots
             i = self.plan.units.index(unit)
@@ -201,7 +200,7 @@ class Master:
             for key, value in unit.comp.parameters.items():
                 port = unit.ports[key.split("[")[0]]
                 if port.name in unit.in_offset:
-                    self._set_variable(unit, port, key, value, _origin_event(unit))
+                    self._set_variable(unit, port, key, value, unit.comp.origin)
                 else:
                     elements = range(port.size) if "[" not in key else [int(key.split("[")[1].rstrip("]")) - 1]
                     self._send(unit, port, list(elements), parameter_values(port, key, value, unit.comp.origin))
@@ -210,22 +209,22 @@ class Master:
         for _ in range(2):
             for i in self.order:
                 unit = self.plan.units[i]
-                self._exchange_in(unit, i, system.start_time, init=True)
-                self._read_outputs(unit, i, system.start_time)
+                self._exchange_in(unit, system.start_time)
+                self._read_outputs(unit, system.start_time)
         for unit in self.plan.units:
             unit.slave.exit_initialization()
-        for i, unit in enumerate(self.plan.units):
-            self._read_outputs(unit, i, system.start_time)
+        for unit in self.plan.units:
+            self._read_outputs(unit, system.start_time)
         self._prepare_fast_path()
 
-    def _exchange_in(self, unit: Unit, i: int, t: float, init: bool = False) -> None:
+    def _exchange_in(self, unit: Unit, t: float) -> None:
         if unit.n_in == 0:
             return
         np.take(self.V, unit.gather, out=unit.ubuf)
         if unit.slave.set_values(unit.in_vrs, unit.ubuf) > 1:
             raise self._failure(unit, t, "setting its inputs")
 
-    def _read_outputs(self, unit: Unit, i: int, t: float) -> None:
+    def _read_outputs(self, unit: Unit, t: float) -> None:
         if unit.n_out == 0:
             return
         out = self.V[unit.out_offset: unit.out_offset + unit.n_out]
@@ -488,7 +487,3 @@ def _start_of(unit: Unit, pos: int) -> float:
             start = p.start[pos - off]
             return 0.0 if start is None else float(start)
     return 0.0
-
-
-def _origin_event(unit: Unit) -> Event:
-    return Event(when="", origin=unit.comp.origin)

@@ -186,9 +186,6 @@ def check_connection(units_by_name, conn: Connection):
     return su, sp, si, du, dp, di
 
 
-CommandParser = "Callable[[str], dict[str, object]]"
-
-
 def _apply_commands(units: list[Unit], parsers: dict) -> None:
     """parsecmd: an entity's own command language turned into parameter values by the parser
     registered for its model name; explicit `parameters` win over commands."""
