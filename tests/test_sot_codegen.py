@@ -45,7 +45,8 @@ def test_generated_c_equals_the_python_functions(built):
     U, X = entity.extra["input_layout"], entity.extra["state_layout"]
     worst = 0.0
     for q in random_configurations(talos.model(), 10, seed=31, spread=0.3):
-        p = entity.vector("parameters", damping=rng.uniform(1e-3, 0.1), close_loop=float(rng.uniform() < 0.5))
+        p = entity.vector("parameters", damping=rng.uniform(1e-3, 0.1), close_loop=float(rng.uniform() < 0.5),
+                              base_open_loop=float(rng.uniform() < 0.5))
         x = np.array(entity.kernel.init(p)).ravel()
         np.testing.assert_array_equal(np.array(external["sot_init"](p)).ravel(), x)
         x = x + rng.normal(scale=0.01, size=x.size) * (np.arange(x.size) >= 7)

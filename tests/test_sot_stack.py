@@ -236,13 +236,17 @@ def test_kernel_matches_the_numpy_pinocchio_reference(mdl):
             u = _inputs(entity, q, **{n: v for n, v in values.items() if n in entity.extra["input_layout"].slices})
             params = {n: v for n, v in values.items() if n in entity.extra["parameter_layout"].slices}
             for mu, mu_p in ((1e-2, 0.0), (1e-2, 1e-5), (0.05, 1e-3)):
-                p = entity.vector("parameters", damping=mu, projector_damping=mu_p, close_loop=float(k % 2), **params)
+                p = entity.vector("parameters", damping=mu, projector_damping=mu_p, close_loop=float(k % 2),
+                                  base_open_loop=float(k % 3 == 0), **params)
                 x0 = np.array(entity.kernel.init(p)).ravel()
-                got = X.view(np.array(entity.kernel.step(0.0, 0.005, x0, u, p)).ravel())
-                want = X.view(ref.step(entity, x0, u, p, 0.005))
-                for key in ("dq", "q_cmd", "base_cmd", "error", "task_errors"):
-                    scale = max(1.0, np.abs(want[key]).max())
-                    worst = max(worst, np.abs(got[key] - want[key]).max() / scale)
+                # the first tick (from the measured state) and a second one (from the command)
+                x1 = ref.step(entity, x0, u, p, 0.005)
+                for x in (x0, x1):
+                    got = X.view(np.array(entity.kernel.step(0.0, 0.005, x, u, p)).ravel())
+                    want = X.view(ref.step(entity, x, u, p, 0.005))
+                    for key in ("dq", "q_cmd", "base_cmd", "error", "task_errors"):
+                        scale = max(1.0, np.abs(want[key]).max())
+                        worst = max(worst, np.abs(got[key] - want[key]).max() / scale)
         print(f"\n{stack_file}: casadi vs numpy/pinocchio, worst relative difference {worst:.1e}")
         assert worst < 1e-9
 
@@ -358,6 +362,33 @@ def test_open_and_closed_loop_integrate_from_the_right_configuration(entity):
         x2 = np.array(step(0.005, 0.005, x1, _inputs(entity, other), p)).ravel()
         start = other[7:] if close else X.view(x1)["q_cmd"]
         np.testing.assert_allclose(X.view(x2)["q_cmd"], start + 0.005 * X.view(x2)["dq"][6:], atol=1e-14)
+
+
+def test_base_open_loop_never_reads_the_measured_state(entity):
+    """base_open_loop = 1: the kinematic loop starts from base_pose_init and q_init and then integrates
+    its own base and joints; whatever the robot measures does not change a bit of the command."""
+    q0 = talos.half_sitting()
+    base0 = talos.base_pose_from_q(q0) + np.r_[0.003, -0.002, 0.001, 0, 0, 0, 0]
+    p = entity.vector("parameters", base_open_loop=1.0, base_pose_init=base0, q_init=q0[7:] + 0.01,
+                      clamp_joint_limits=0.0)
+    u_a = _inputs(entity, q0)
+    far = q0.copy()
+    far[:3] += [0.05, 0.02, -0.01]
+    far[7:] -= 0.03
+    u_b = _inputs(entity, far)
+    xa = xb = np.array(entity.kernel.init(p)).ravel()
+    X = entity.extra["state_layout"]
+    for k in range(3):
+        xa = np.array(entity.kernel.step(k * 0.005, 0.005, xa, u_a, p)).ravel()
+        xb = np.array(entity.kernel.step(k * 0.005, 0.005, xb, u_b, p)).ravel()
+        np.testing.assert_array_equal(xa, xb)
+    # and it is the loop that starts at (base0, q_init): its first dq integrates from there
+    x1 = X.view(np.array(entity.kernel.step(0.0, 0.005, np.array(entity.kernel.init(p)).ravel(), u_a, p)).ravel())
+    np.testing.assert_allclose(x1["q_cmd"], q0[7:] + 0.01 + 0.005 * x1["dq"][6:], atol=1e-14)
+    # with the measured base instead (the default), the same inputs give another command
+    p_measured = entity.vector("parameters", base_pose_init=base0, q_init=q0[7:] + 0.01)
+    xm = np.array(entity.kernel.step(0.0, 0.005, np.array(entity.kernel.init(p_measured)).ravel(), u_b, p_measured))
+    assert np.abs(X.view(xm.ravel())["q_cmd"] - x1["q_cmd"]).max() > 1e-4
 
 
 def test_outputs_hold_the_last_tick_and_init_sets_the_command(entity):

@@ -3,9 +3,14 @@
 One control tick (``step(t, h, x, u, p)``), as the SoT's device does on HRP-2:
 
 1. the configuration the tasks are evaluated at: the free flyer from the
-   measured ``base_pose`` (always), the joints from the commanded state
+   measured ``base_pose`` (default), the joints from the commanded state
    ``q_cmd`` (open loop, the default) or from the measured ``q``
-   (``close_loop = 1``; the first tick always starts from the measured joints);
+   (``close_loop = 1``); the first tick starts from the measured joints.
+   With ``base_open_loop = 1`` the base too is the one the SoT integrates itself
+   (``base_pose_des``), and the first tick starts from ``base_pose_init`` and
+   ``q_init``: the purely kinematic loop of a position-controlled robot, where
+   the plant's compliance (servo sag, sole penetration) is not fed back as task
+   error -- the stabilizer's business, not the SoT's;
 2. every task's e, J and de*/dt, and dq from the hierarchy (eq. 8-9, 12-14);
    with ``scale_to_velocity_limits = 1`` (default) dq is divided by
    max(1, max_j |dq_j| / vmax_j): one factor for all of it, so the direction and
@@ -114,6 +119,8 @@ def build_entity(stack: StackOfTasks, robot_data: RobotData, prefix: str = "sot"
         parameter("projector_damping", 1, "", "mu_P, damping of the null-space projectors (eq. 9) [units of J]",
                   stack.projector_damping, 0.0, 10.0),
         parameter("close_loop", 1, "1", "1: integrate from the measured q, 0: from the commanded q", 0.0, 0.0, 1.0),
+        parameter("base_open_loop", 1, "1", "1: evaluate the tasks at the base the SoT integrates itself "
+                  "(base_pose_des, from base_pose_init), 0: at the measured base_pose", 0.0, 0.0, 1.0),
         parameter("clamp_joint_limits", 1, "1", "1: hold the command inside the joint limits", 1.0, 0.0, 1.0),
         parameter("scale_to_velocity_limits", 1, "1", "1: scale dq down (all of it, one factor) when a joint "
                   "rate would exceed its limit", 1.0, 0.0, 1.0),
@@ -152,9 +159,11 @@ def build_entity(stack: StackOfTasks, robot_data: RobotData, prefix: str = "sot"
     t, h = cs.SX.sym("t"), cs.SX.sym("h")
     x, u, p = cs.SX.sym("x", X.size), cs.SX.sym("u", U.size), cs.SX.sym("p", P.size)
     xs, us, ps = X.view(x), U.view(u), P.view(p)
-    use_measured = cs.logic_or(ps["close_loop"][0] > 0.5, xs["started"][0] < 0.5)
+    base_open = ps["base_open_loop"][0] > 0.5
+    use_measured = cs.logic_or(ps["close_loop"][0] > 0.5,
+                               cs.logic_and(xs["started"][0] < 0.5, cs.logic_not(base_open)))
     joints_from = cs.if_else(use_measured, us["q"], xs["q_cmd"])
-    base = us["base_pose"]
+    base = cs.if_else(base_open, xs["base_cmd"], us["base_pose"])
     q_eval = cs.vertcat(base[0:3], so3.quaternion_wxyz_to_xyzw(so3.normalized(base[3:7])), joints_from)
     values = {name: (us[name] if name in us else ps[name]) for name in source_names}
     gains = cs.vertcat(*[ps[f"{n}_gain"] for n in tasks])

@@ -186,9 +186,10 @@ class NumpyStack(PinocchioFeatures):
         """The kernel's step, written with pinocchio.integrate (see :mod:`cosot.models.sot.kernel`)."""
         X, U, P = (entity.extra[k] for k in ("state_layout", "input_layout", "parameter_layout"))
         xs, us, ps = X.view(np.asarray(x, float)), U.view(np.asarray(u, float)), P.view(np.asarray(p, float))
-        measured = ps["close_loop"][0] > 0.5 or xs["started"][0] < 0.5
+        base_open = ps["base_open_loop"][0] > 0.5
+        measured = ps["close_loop"][0] > 0.5 or (xs["started"][0] < 0.5 and not base_open)
         joints = us["q"] if measured else xs["q_cmd"]
-        base = us["base_pose"]
+        base = xs["base_cmd"] if base_open else us["base_pose"]
         quat = base[3:7] / np.linalg.norm(base[3:7])
         q = np.concatenate([base[0:3], quat[[1, 2, 3, 0]], joints])
         values = {s.name: (us[s.name] if s.name in us else ps[s.name])
