@@ -410,6 +410,8 @@ def test_parse_pg_commands():
                    "preview_correction": 0.0, "initial_footprints": [0, -0.17, 0, 0.2, 0.17, 0]}
     values = pg.pg_parameter_values(**got)
     assert values["initial_footprint_count"][0] == 2
+    full = pg.pg_parameter_values(initial_footprints=[0.1, 0.0, 0.0] * pg.NQ)   # a full queue counts too
+    assert full["initial_footprint_count"][0] == pg.NQ
     with pytest.raises(ValueError, match="unknown pattern generator command ':walkfast'"):
         parse_pg_commands(":singlesupporttime 0.78 :walkfast 2")
     with pytest.raises(ValueError, match="takes 1 value"):

@@ -732,10 +732,10 @@ def pg_parameter_values(**overrides) -> dict[str, np.ndarray]:
     values = {name: np.asarray(prm.start, float) for name, prm in known.items()}
     for name, v in overrides.items():
         v = np.atleast_1d(np.asarray(v, float)).ravel()
-        if name == "initial_footprints" and v.size < 3 * NQ:
+        if name == "initial_footprints" and v.size <= 3 * NQ:
             if v.size % 3:
                 raise ValueError("pg: initial_footprints needs (x, y, theta) triples")
-            values["initial_footprint_count"] = np.array([v.size // 3], float)
+            values["initial_footprint_count"] = np.array([v.size // 3], float)   # a full queue too
             v = np.concatenate([v, np.zeros(3 * NQ - v.size)])
         if v.size == 1 and known[name].size > 1:
             v = np.full(known[name].size, v[0])
