@@ -15,12 +15,18 @@ import numpy as np
 
 PerJoint = Union[float, Sequence[float], Mapping[str, float]]
 
-# Position servos, picked for a still stance at 1 ms (not identified on the robot): legs and torso
-# stiff enough to sag ~1.5 mm under the robot's weight, the leg kv damping the stance sway
-# (about 0.1 of critical on the whole robot pivoting at the ankles, overdamped on a swing leg);
-# arms, head and grippers about 0.6 of critical on their own link plus armature.
-DEFAULT_KP = {"leg": 10000.0, "torso": 10000.0, "arm": 1000.0, "gripper": 20.0, "head": 300.0}  # [N m/rad]
-DEFAULT_KV = {"leg": 200.0, "torso": 200.0, "arm": 20.0, "gripper": 0.2, "head": 6.0}  # [N m s/rad]
+# Position servos, picked for a still stance and for walking at 1 ms (not identified on the robot):
+# legs and torso stiff enough to sag ~1.5 mm under the robot's weight, the leg kv damping the stance
+# sway (about 0.1 of critical on the whole robot pivoting at the ankles, overdamped on a swing leg);
+# the knees (leg_*_4) five times stiffer, as they carry the most torque on bent legs: at 1e4 a
+# single support sags the knee 12 mrad and pitches the pelvis back 15 mrad, which swings the free
+# foot 1.5 cm forward of where the SoT puts it; 1e5 is past what 1 ms steps integrate cleanly
+# (the measured ZMP chatters). Arms, head and grippers about 0.6 of critical on their own link
+# plus armature.
+DEFAULT_KP = {"leg": 10000.0, "leg_left_4": 50000.0, "leg_right_4": 50000.0, "torso": 10000.0,
+              "arm": 1000.0, "gripper": 20.0, "head": 300.0}  # [N m/rad]
+DEFAULT_KV = {"leg": 200.0, "leg_left_4": 500.0, "leg_right_4": 500.0, "torso": 200.0, "arm": 20.0,
+              "gripper": 0.2, "head": 6.0}  # [N m s/rad]
 
 
 @dataclasses.dataclass(frozen=True)
