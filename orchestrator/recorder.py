@@ -3,16 +3,24 @@
 Rows are collected in a preallocated block and written out block by block, so
 a run that fails keeps everything up to its last recorded step, and the step
 loop pays one ``numpy.take`` per recorded row.
+
+In the rerun recording each port is one entity on the ``time`` timeline: a
+scalar port ``comp.port`` is ``signals/comp/port`` with one series, the
+recorded elements ``comp.port[i]`` of a vector port are ``signals/comp/port``
+with one series per element, named ``port[i]`` (1-based, as in the traces),
+so a block costs one ``send_columns`` per port, not one per element.
 """
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 
 BLOCK = 2048
+_ELEMENT = re.compile(r"(.+)\[\d+\]")
 
 
 class Recorder:
@@ -40,6 +48,10 @@ class Recorder:
             self._rr = rr
             self._rerun = rr.RecordingStream("cosot", recording_id=recording_name)
             self._rerun.save(str(self.rrd_path))
+            self._entities = _rerun_entities(names)
+            for path, _, labels in self._entities:
+                if labels is not None:
+                    self._rerun.log(path, rr.SeriesLines(names=labels), static=True)
 
     def record(self, t: float, V: np.ndarray) -> None:
         r = self.rows
@@ -81,10 +93,8 @@ class Recorder:
     def _write_rerun(self, data: np.ndarray) -> None:
         rr = self._rr
         times = rr.TimeColumn("time", duration=data[:, 0])
-        for i, name in enumerate(self.names):
-            comp, _, signal = name.partition(".")
-            path = f"signals/{comp}/{signal.replace('[', '/').replace(']', '')}"
-            rr.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=data[:, i + 1]),
+        for path, columns, _ in self._entities:
+            rr.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=data[:, columns]),
                             recording=self._rerun)
 
     def close(self) -> None:
@@ -108,6 +118,20 @@ class Recorder:
         data = np.concatenate(self.blocks + [self.block[: self.rows]]) if (self.blocks or self.rows) else \
             np.empty((0, 1 + len(self.names)))
         return data[:, 0], {name: data[:, i + 1] for i, name in enumerate(self.names)}
+
+
+def _rerun_entities(names: list[str]) -> list[tuple[str, int | list[int], list[str] | None]]:
+    """(entity path, data column(s), series names) per recorded port; a scalar port has one column, no names."""
+    ports: dict[str, tuple[list[int], list[str]]] = {}
+    for i, name in enumerate(names):
+        comp, _, signal = name.partition(".")
+        element = _ELEMENT.fullmatch(signal)
+        port = element.group(1) if element else signal
+        columns, labels = ports.setdefault(f"signals/{comp}/{port.replace('[', '/').replace(']', '')}", ([], []))
+        columns.append(i + 1)
+        if element:
+            labels.append(signal)
+    return [(path, columns if labels else columns[0], labels or None) for path, (columns, labels) in ports.items()]
 
 
 def write_summary(folder: Path, summary: dict) -> Path:
