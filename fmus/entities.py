@@ -78,6 +78,12 @@ def sot() -> EntitySpec:
     return from_description(walking_entity("sot"))
 
 
+def stabilizer() -> EntitySpec:
+    """The walking stabilizer: foot damping and a DCM/ZMP regulator of the CoM (models/walking/stabilizer.py)."""
+    from ..models.walking.stabilizer import stabilizer_entity
+    return from_description(stabilizer_entity("stabilizer"))
+
+
 def robot() -> EntitySpec:
     """Talos in MuJoCo: the robot plant (fmus/plant)."""
     from .build import build_root
@@ -107,6 +113,7 @@ ENTITIES: dict[str, Callable[[], EntitySpec]] = {
     "pg": pg,
     "robot": robot,
     "sot": sot,
+    "stabilizer": stabilizer,
 }
 
 
