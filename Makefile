@@ -21,8 +21,8 @@ build: $(INSTALLED)
 	$(BIN)/cosot build
 
 demo: build
-	$(BIN)/cosot demo
-	$(BIN)/cosot run configs/hand_admittance.toml --out runs/demo
+	$(BIN)/cosot demo --out runs/fmpy
+	$(BIN)/cosot run configs/walk_forward.toml --out runs/walk_forward
 
 test: build
 	$(BIN)/python -m pytest -q

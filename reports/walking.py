@@ -32,10 +32,65 @@ def _yaw(quat_wxyz: np.ndarray) -> np.ndarray:
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
+TALOS_SOLE = (0.205, 0.122)
+"""Talos' sole (length, width) [m]: the collision boxes of the MJCF (models/robot/mjcf_collision.py)."""
+
+
+def _hull(points: np.ndarray) -> np.ndarray:
+    """Convex hull, counter-clockwise (Andrew's monotone chain)."""
+    pts = sorted(map(tuple, points))
+
+    def turn(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    def half(seq):
+        out = []
+        for p in seq:
+            while len(out) >= 2 and turn(out[-2], out[-1], p) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(reversed(pts))
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _margin(point: np.ndarray, hull: np.ndarray) -> float:
+    """Signed distance from point to the boundary of a CCW convex polygon: > 0 inside."""
+    edges = np.roll(hull, -1, axis=0) - hull
+    normals = np.column_stack([edges[:, 1], -edges[:, 0]]) / np.linalg.norm(edges, axis=1)[:, None]
+    depth = -float(np.max(np.einsum("ij,ij->i", point - hull, normals)))
+    if depth >= 0:
+        return depth
+    t = np.clip(np.einsum("ij,ij->i", point - hull, edges) / np.einsum("ij,ij->i", edges, edges), 0, 1)
+    return -float(np.min(np.linalg.norm(hull + t[:, None] * edges - point, axis=1)))
+
+
+def support_margin(zmp: np.ndarray, feet: list[np.ndarray], contacts: np.ndarray,
+                   sole: tuple[float, float] = TALOS_SOLE) -> np.ndarray:
+    """Per sample, the ZMP's signed distance to the edge of the support polygon (the convex hull of
+    the soles in contact, each a sole-sized rectangle at the measured foot pose, yawed); NaN with no
+    foot in contact."""
+    half = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * np.array(sole) / 2
+    out = np.full(len(zmp), np.nan)
+    for k in range(len(zmp)):
+        corners = []
+        for foot, touching in zip(feet, contacts[k]):
+            if touching > 0.5:
+                yaw = _yaw(foot[k:k + 1, 3:])[0]
+                R = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+                corners.append(foot[k, :2] + half @ R.T)
+        if corners:
+            out[k] = _margin(zmp[k], _hull(np.vstack(corners)))
+    return out
+
+
 def walking_figures(time: np.ndarray, traces: dict[str, np.ndarray], settle: float = 0.1) -> dict | None:
     """The figures, or None when the traces hold no pattern generator and robot.
 
     settle [s]: a footprint is compared once the planned foot has rested that long on the ground.
+    ``zmp_margin_min`` is the smallest distance of the measured ZMP inside the support polygon of
+    the soles in contact (negative: outside), over the samples with a sole in contact.
     """
     columns = list(traces)
     pg = _find(columns, ("zmp_ref", "left_foot_ref", "right_foot_ref", "support_phase"))
@@ -55,6 +110,11 @@ def walking_figures(time: np.ndarray, traces: dict[str, np.ndarray], settle: flo
         "zmp_rms_y": float(np.sqrt(np.mean(error[:, 1] ** 2))),
         "zmp_max_error": float(np.max(np.linalg.norm(error, axis=1))),
     }
+    if all(f"{robot}.contacts[{i}]" in traces for i in (1, 2)):
+        margin = support_margin(_get(traces, robot, "zmp", 2),
+                                [_get(traces, robot, f"{side}_foot_pose", 7) for side in ("left", "right")],
+                                _get(traces, robot, "contacts", 2))
+        out["zmp_margin_min"] = float(np.nanmin(margin)) if np.isfinite(margin).any() else None
     dt = float(np.median(np.diff(time))) if len(time) > 1 else 0.0
     worst_pos = worst_yaw = 0.0
     for side in ("left", "right"):

@@ -42,3 +42,21 @@ def test_no_figures_without_a_robot():
     t, tr = _traces()
     del tr["robot.fallen"]
     assert walking_figures(t, tr) is None
+
+
+def test_support_margin_of_hand_made_soles():
+    """Two 0.2 x 0.1 m soles 0.2 m apart (centres at y = +-0.1): the double-support polygon is their
+    hull; one sole up, only the other counts; a yawed sole turns its rectangle."""
+    from cosot.reports.walking import support_margin
+
+    feet = [np.array([[0.0, 0.1, 0.0, 1.0, 0.0, 0.0, 0.0]] * 4), np.array([[0.0, -0.1, 0.0, 1.0, 0.0, 0.0, 0.0]] * 4)]
+    zmp = np.array([[0.0, 0.0], [0.0, 0.0], [0.09, 0.1], [0.0, 0.3]])
+    contacts = np.array([[1, 1], [1, 0], [1, 0], [0, 0]])
+    m = support_margin(zmp, feet, contacts, sole=(0.2, 0.1))
+    assert m[0] == np.float64(0.1)                         # the hull's x edges at +-0.1
+    assert abs(m[1] + 0.05) < 1e-12                         # outside the left sole, 5 cm below its edge
+    assert abs(m[2] - 0.01) < 1e-12                         # 1 cm behind the left sole's front edge
+    assert np.isnan(m[3])
+    yawed = [np.array([[0.0, 0.0, 0.0, np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)]]), feet[1][:1]]
+    # turned by 90 degrees the sole is 0.1 long along x: a point 0.06 ahead is 1 cm outside
+    assert abs(support_margin(np.array([[0.06, 0.0]]), yawed, np.array([[1, 0]]), sole=(0.2, 0.1))[0] + 0.01) < 1e-12
