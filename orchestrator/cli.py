@@ -104,7 +104,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         (out / "summary.json").write_text(json.dumps(result.summary, indent=2, default=str) + "\n")
         print(f"  walking: {walking['steps_taken']} steps, fell: {walking['fell']}, ZMP RMS error "
               f"x {1e3 * walking['zmp_rms_x']:.1f} mm, y {1e3 * walking['zmp_rms_y']:.1f} mm, worst footprint "
-              f"{1e3 * walking['worst_footprint_error']:.1f} mm / {walking['worst_footprint_yaw_error']:.3f} rad")
+              f"{1e3 * walking['worst_footprint_error']:.1f} mm / {walking['worst_footprint_yaw_error']:.3f} rad"
+              + (f", ZMP at least {1e3 * walking['zmp_margin_min']:.1f} mm inside the support polygon"
+                 if walking.get("zmp_margin_min") is not None else ""))
     print(f"run folder: {out}")
     if system.system.record.rerun and (out / "traces.parquet").exists():
         from ..reports.scene import write_scene
