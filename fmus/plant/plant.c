@@ -276,7 +276,11 @@ static int step(cs_instance *inst, double t, double h) {
         for (long i = 0; i < n; i++) mj_step(s->m, s->d);
         mj_forward(s->m, s->d);
     } else {
+        /* the sensors are read at the communication point only: the earlier physics steps skip them
+         * (the last step's mj_step2 gives the force/torque readings, its mj_step1 the rest) */
         for (long i = 0; i < n; i++) {
+            if (i + 1 < n) s->m->opt.disableflags |= mjDSBL_SENSOR;
+            else s->m->opt.disableflags &= ~mjDSBL_SENSOR;
             mj_step2(s->m, s->d);
             mj_step1(s->m, s->d);
         }

@@ -182,10 +182,11 @@ def _header(root: ET.Element, model: pin.Model, gravity: bool, solver: SolverOpt
     ET.SubElement(root, "compiler", angle="radian", meshdir="meshes", autolimits="true",
                   inertiafromgeom="false", balanceinertia="false", boundmass="0", boundinertia="0",
                   fusestatic="false", alignfree="false", discardvisual="false")
-    ET.SubElement(root, "option", timestep=num(solver.timestep), integrator=solver.integrator,
-                  solver=solver.solver, iterations=str(solver.iterations),
-                  ls_iterations=str(solver.ls_iterations), tolerance=num(solver.tolerance),
-                  cone=solver.cone, gravity=nums(model.gravity.linear if gravity else np.zeros(3)))
+    option = ET.SubElement(root, "option", timestep=num(solver.timestep), integrator=solver.integrator,
+                           solver=solver.solver, iterations=str(solver.iterations),
+                           ls_iterations=str(solver.ls_iterations), tolerance=num(solver.tolerance),
+                           cone=solver.cone, gravity=nums(model.gravity.linear if gravity else np.zeros(3)))
+    ET.SubElement(option, "flag", island="enable" if solver.islands else "disable")
     default = ET.SubElement(root, "default")
     ET.SubElement(ET.SubElement(default, "default", {"class": "visual"}), "geom",
                   contype="0", conaffinity="0", group="2")

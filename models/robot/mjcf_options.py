@@ -76,6 +76,9 @@ class SolverOptions:
     ls_iterations: int = 50
     tolerance: float = 1e-10
     cone: str = "elliptic"
+    islands: bool = False
+    """constraint island discovery; off: one kinematic tree on the floor is always one island, and
+    finding it costs 1.6 us of a 30 us step"""
 
 
 def per_joint(value: PerJoint, names: Sequence[str], what: str) -> np.ndarray:
