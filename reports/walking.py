@@ -72,16 +72,16 @@ def support_margin(zmp: np.ndarray, feet: list[np.ndarray], contacts: np.ndarray
     the soles in contact, each a sole-sized rectangle at the measured foot pose, yawed); NaN with no
     foot in contact."""
     half = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * np.array(sole) / 2
+    corners = []                                   # per foot: [samples, 4 corners, xy]
+    for foot in feet:
+        c, s = np.cos(_yaw(foot[:, 3:])), np.sin(_yaw(foot[:, 3:]))
+        corners.append(foot[:, None, :2] + np.stack([c[:, None] * half[:, 0] - s[:, None] * half[:, 1],
+                                                     s[:, None] * half[:, 0] + c[:, None] * half[:, 1]], axis=2))
     out = np.full(len(zmp), np.nan)
     for k in range(len(zmp)):
-        corners = []
-        for foot, touching in zip(feet, contacts[k]):
-            if touching > 0.5:
-                yaw = _yaw(foot[k:k + 1, 3:])[0]
-                R = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
-                corners.append(foot[k, :2] + half @ R.T)
-        if corners:
-            out[k] = _margin(zmp[k], _hull(np.vstack(corners)))
+        touching = [c[k] for c, on in zip(corners, contacts[k]) if on > 0.5]
+        if touching:
+            out[k] = _margin(zmp[k], _hull(np.vstack(touching)))
     return out
 
 
