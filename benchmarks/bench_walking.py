@@ -26,7 +26,7 @@ import numpy as np
 
 from cosot.models.walking import codegen, reference
 from cosot.models.walking import footsteps as fs
-from cosot.models.walking import pattern_generator as pg
+from cosot.models.walking import pg
 from cosot.models.walking.simulate import run_kernel
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import describe as machine  # noqa: E402

@@ -7,17 +7,17 @@ from pathlib import Path
 import casadi as ca
 
 from cosot.fmus.build import build
-from cosot.fmus.spec import CasadiKernel, EntitySpec, Parameter, Port
+from cosot.models.entity import CasadiKernel, Entity, Parameter, Port
 
 
-def relay_spec(width: int) -> EntitySpec:
+def relay_spec(width: int) -> Entity:
     """x_next = u, y = x: no direct feedthrough, almost no arithmetic."""
     t, h = ca.SX.sym("t"), ca.SX.sym("h")
     x, u, p = ca.SX.sym("x", width), ca.SX.sym("u", width), ca.SX.sym("p", 1)
-    return EntitySpec(
+    return Entity(
         name=f"relay{width}", description=f"delays {width} reals by one communication step",
         inputs=(Port("u", width, "", "input"),), outputs=(Port("y", width, "", "output"),),
-        parameters=(Parameter("x0", 1, "", 1.0),),
+        parameters=(Parameter("x0", 1, "", start=1.0),),
         kernel=CasadiKernel(ca.Function("init", [p], [ca.repmat(p, width, 1)]),
                             ca.Function("step", [t, h, x, u, p], [u]),
                             ca.Function("output", [t, x, u, p], [x])),

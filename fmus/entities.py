@@ -1,126 +1,90 @@
-"""The registry of cosot's entities: name -> a function returning its spec.
+"""The registry of cosot's entities: name -> where its factory is, and nothing of its internals.
 
-`cosot build [NAME...]` builds from here. Factories are functions so that
-listing the registry costs nothing and one entity's heavy setup (a robot
-model, a Modelica compilation) runs only when that entity is built.
+`cosot build [NAME...]` builds from here. A factory is named by its import path
+and imported only when that entity is built, so listing the registry costs
+nothing and one entity's heavy set-up (a robot model, a Modelica compilation)
+runs only for that entity. Each factory returns a :class:`~cosot.models.entity.Entity`
+that declares everything itself: ports, parameters, kernel, substep, default
+experiment and its command parser (``Entity.commands``).
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import importlib
+from dataclasses import dataclass
 from typing import Callable
 
-from ..models import modelica as _modelica_package
-from .spec import EntitySpec
-
-MODELICA = Path(_modelica_package.__file__).resolve().parent
+from ..models.entity import Entity
 
 
-def admittance() -> EntitySpec:
-    """The 6D admittance of paper 000 eq. 11 (models/modelica/Admittance.mo)."""
-    from .modelica import spec_from_modelica
+@dataclass(frozen=True)
+class Registered:
+    """``factory``: "module:function" returning the entity; ``commands``: "module:function" parsing its
+    ``parsecmd`` strings (the same function as the entity's ``commands``), importable without the factory."""
 
-    return spec_from_modelica(MODELICA / "Admittance.mo", "Admittance", "admittance")
+    factory: str
+    commands: str | None = None
 
-
-def human() -> EntitySpec:
-    """A human leader's hand trajectory (models/modelica/HumanOperator.mo)."""
-    from .modelica import spec_from_modelica
-
-    return spec_from_modelica(MODELICA / "HumanOperator.mo", "HumanOperator", "human", default_stop=20.0)
-
-
-def coupling() -> EntitySpec:
-    """The soft wrist coupling of DESIGN.md §2 without the robot: the wrench a leader's hand exerts
-    on a follower's hand through a spring-damper (models/modelica/WristCoupling.mo)."""
-    from .modelica import spec_from_modelica
-
-    return spec_from_modelica(MODELICA / "WristCoupling.mo", "WristCoupling", "coupling")
+    def load(self, what: str = "factory") -> Callable:
+        module, _, name = getattr(self, what).partition(":")
+        return getattr(importlib.import_module(module), name)
 
 
-def from_description(desc, *, substep: str | None = None, default_stop: float = 10.0) -> EntitySpec:
-    """An entity spec from a models/ description (ports, parameters, casadi kernel): one field each."""
-    from .spec import CasadiKernel, Parameter, Port
-
-    return EntitySpec(
-        name=desc.name,
-        description=desc.description,
-        inputs=tuple(Port(p.name, p.size, p.unit, p.description, p.start) for p in desc.inputs),
-        outputs=tuple(Port(p.name, p.size, p.unit, p.description) for p in desc.outputs),
-        parameters=tuple(Parameter(p.name, p.size, p.unit, p.start, p.min, p.max, p.tunable, p.description)
-                         for p in desc.parameters),
-        kernel=CasadiKernel(desc.kernel.init, desc.kernel.step, desc.kernel.output, substep=substep),
-        default_step=desc.default_step,
-        default_stop=default_stop,
-    )
-
-
-def pg() -> EntitySpec:
-    """The walking pattern generator of paper 001 III (models/walking/pattern_generator.py).
-
-    Its step advances one control tick; a doStep of h runs h / tick of them."""
-    from ..models.walking import pattern_generator_entity
-
-    return from_description(pattern_generator_entity("pg"), substep="tick", default_stop=12.0)
-
-
-def footsteps() -> EntitySpec:
-    """The footstep decider of paper 001 V (eq. 6 and the SafeArea), models/walking/footsteps.py."""
-    from ..models.walking import footstep_decider_entity
-
-    return from_description(footstep_decider_entity("footsteps"))
-
-
-def sot() -> EntitySpec:
-    """The Stack of Tasks (paper 000), the walking stack of paper 001 VI-A (models/sot/stacks/walking.toml)."""
-    from ..models.sot import walking_entity
-
-    return from_description(walking_entity("sot"))
-
-
-def stabilizer() -> EntitySpec:
-    """The walking stabilizer: foot damping and a DCM/ZMP regulator of the CoM (models/walking/stabilizer.py)."""
-    from ..models.walking.stabilizer import stabilizer_entity
-    return from_description(stabilizer_entity("stabilizer"))
-
-
-def robot() -> EntitySpec:
-    """Talos in MuJoCo: the robot plant (fmus/plant)."""
-    from .build import build_root
-    from .plant import robot_spec
-
-    return robot_spec(build_root())
-
-
-def pg_commands(text: str) -> dict[str, list[float]]:
-    """`parsecmd` of the pattern generator (paper 000's `pg.parsecmd :singlesupporttime 0.780`):
-    the commands' parameters, with the preview gains recomputed for the new height and tick."""
-    from ..models.walking import parse_pg_commands, pg_parameter_values
-
-    changed = parse_pg_commands(text)
-    values = pg_parameter_values(**changed)
-    derived = {"preview_gain_integral", "preview_gain_state", "preview_moments", "initial_footprint_count"}
-    return {k: v.tolist() for k, v in values.items() if k in changed or k in derived}
-
-
-COMMAND_PARSERS: dict[str, Callable[[str], dict]] = {"pg": pg_commands}
-
-ENTITIES: dict[str, Callable[[], EntitySpec]] = {
-    "admittance": admittance,
-    "coupling": coupling,
-    "footsteps": footsteps,
-    "human": human,
-    "pg": pg,
-    "robot": robot,
-    "sot": sot,
-    "stabilizer": stabilizer,
+REGISTRY: dict[str, Registered] = {
+    "admittance": Registered("cosot.models.modelica.entities:admittance"),
+    "coupling": Registered("cosot.models.modelica.entities:coupling"),
+    "footsteps": Registered("cosot.models.walking.footsteps:footstep_decider_entity"),
+    "human": Registered("cosot.models.modelica.entities:human"),
+    "pg": Registered("cosot.models.walking.pg:pattern_generator_entity", "cosot.models.walking.parsecmd:pg_commands"),
+    "robot": Registered("cosot.fmus.plant:robot_spec"),
+    "sot": Registered("cosot.models.sot:walking_entity"),
+    "stabilizer": Registered("cosot.models.walking.stabilizer:stabilizer_entity"),
 }
 
 
-def spec(name: str) -> EntitySpec:
+def _factory(name: str) -> Callable[[], Entity]:
+    def make() -> Entity:
+        return REGISTRY[name].load()(name)
+
+    make.__name__ = name
+    make.__doc__ = f"The '{name}' entity ({REGISTRY[name].factory})."
+    return make
+
+
+ENTITIES: dict[str, Callable[[], Entity]] = {name: _factory(name) for name in REGISTRY}
+"""name -> a function of no argument returning the entity."""
+
+
+def _parser(name: str) -> Callable[[str], dict]:
+    def parse(text: str) -> dict:
+        return REGISTRY[name].load("commands")(text)
+
+    parse.__name__ = f"{name}_commands"
+    return parse
+
+
+COMMAND_PARSERS: dict[str, Callable[[str], dict]] = {n: _parser(n) for n, r in REGISTRY.items() if r.commands}
+"""Model name -> parser of its ``parsecmd`` strings (for orchestrator.plan)."""
+
+
+def spec(name: str) -> Entity:
+    """The entity registered as ``name``; a KeyError lists the known names."""
     try:
         factory = ENTITIES[name]
     except KeyError:
         known = ", ".join(sorted(ENTITIES))
         raise KeyError(f"no entity named '{name}' (known: {known})") from None
     return factory()
+
+
+def register(name: str, factory: str, commands: str | None = None) -> None:
+    """Add an entity to the registry for this process (``factory`` and ``commands`` as in :class:`Registered`):
+    how an entity outside this tree is built with :func:`spec` and named by a graph file's ``fmu = name``."""
+    if not name.isidentifier():
+        raise ValueError(f"entity name '{name}' must be an identifier (letters, digits, _)")
+    if ":" not in factory:
+        raise ValueError(f"factory '{factory}' must be 'module:function'")
+    REGISTRY[name] = Registered(factory, commands)
+    ENTITIES[name] = _factory(name)
+    if commands:
+        COMMAND_PARSERS[name] = _parser(name)

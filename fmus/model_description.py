@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from xml.etree import ElementTree as ET
 
 from . import units
-from .spec import EntitySpec, Parameter, Port, output_dependencies
+from ..models.entity import Entity, Parameter, Port, output_dependencies
 
 GENERATOR = "cosot"
 LOG_CATEGORIES = (
@@ -41,7 +41,7 @@ class Variable:
         return self.item.size
 
 
-def layout(spec: EntitySpec) -> list[Variable]:
+def layout(spec: Entity) -> list[Variable]:
     out: list[Variable] = []
     vr = 1
     for kind, group in (("input", spec.inputs), ("output", spec.outputs), ("parameter", spec.parameters)):
@@ -53,7 +53,7 @@ def layout(spec: EntitySpec) -> list[Variable]:
     return out
 
 
-def token(spec: EntitySpec, fingerprint: str) -> str:
+def token(spec: Entity, fingerprint: str) -> str:
     """A deterministic GUID / instantiation token: the same spec and sources give the same token."""
     digest = hashlib.sha256(f"{spec.name}:{fingerprint}".encode()).digest()
     return "{" + str(uuid.UUID(bytes=digest[:16], version=5)) + "}"
@@ -63,7 +63,7 @@ def _fmt(value: float) -> str:
     return repr(float(value))
 
 
-def _unit_definitions(root: ET.Element, spec: EntitySpec) -> None:
+def _unit_definitions(root: ET.Element, spec: Entity) -> None:
     used = sorted({item.unit for item in (*spec.inputs, *spec.outputs, *spec.parameters) if item.unit})
     if not used:
         return
@@ -74,7 +74,7 @@ def _unit_definitions(root: ET.Element, spec: EntitySpec) -> None:
         ET.SubElement(unit, "BaseUnit", {b: str(e) for b, e in exps.items()})
 
 
-def _header(root: ET.Element, spec: EntitySpec) -> None:
+def _header(root: ET.Element, spec: Entity) -> None:
     _unit_definitions(root, spec)
     cats = ET.SubElement(root, "LogCategories")
     for name, description in LOG_CATEGORIES:
@@ -107,7 +107,7 @@ def _range(p: Parameter) -> dict[str, str]:
     return out
 
 
-def fmi2(spec: EntitySpec, guid: str, sources: list[str]) -> bytes:
+def fmi2(spec: Entity, guid: str, sources: list[str]) -> bytes:
     root = ET.Element(
         "fmiModelDescription",
         fmiVersion="2.0",
@@ -170,7 +170,7 @@ def fmi2(spec: EntitySpec, guid: str, sources: list[str]) -> bytes:
     return _serialize(root)
 
 
-def fmi3(spec: EntitySpec, token_: str) -> bytes:
+def fmi3(spec: Entity, token_: str) -> bytes:
     root = ET.Element(
         "fmiModelDescription",
         fmiVersion="3.0",
@@ -229,7 +229,7 @@ def fmi3(spec: EntitySpec, token_: str) -> bytes:
     return _serialize(root)
 
 
-def build_description(spec: EntitySpec, sources: list[str]) -> bytes:
+def build_description(spec: Entity, sources: list[str]) -> bytes:
     """sources/buildDescription.xml (FMI 3.0 layout; also shipped in FMI 2.0 FMUs)."""
     root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
     conf = ET.SubElement(root, "BuildConfiguration", modelIdentifier=spec.name)

@@ -12,7 +12,7 @@ from .system import Component, ConfigError, Connection, Event, Origin, PortRef, 
 
 SYSTEM_KEYS = {"name", "start_time", "stop_time", "step", "master", "order", "algebraic_loops", "tolerance",
                "max_iterations"}
-COMPONENT_KEYS = {"name", "fmu", "fmi", "step", "parameters", "parsecmd"}
+COMPONENT_KEYS = {"name", "fmu", "fmi", "step", "parameters", "parsecmd", "include"}
 CONNECTION_KEYS = {"from", "to"}
 EVENT_KEYS = {"name", "when", "set", "plug", "unplug", "once"}
 RECORD_KEYS = {"signals", "format", "interval", "rerun"}
@@ -95,6 +95,47 @@ def _connection(item, origin: Origin) -> Connection:
         if key not in item:
             raise ConfigError(origin, f"the connection has no '{key}'")
     return Connection(PortRef.parse(item["from"], origin), PortRef.parse(item["to"], origin), origin)
+
+
+def _read_toml(path: Path, at: Origin, what: str) -> tuple[dict, str]:
+    """The parsed file and its text; a ConfigError names ``at`` when it cannot be read, the file's own line
+    when it is not TOML."""
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(at, f"cannot read the {what} {path}: {exc.strerror}") from None
+    try:
+        return tomllib.loads(text), text
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"\(at line (\d+), column \d+\)", str(exc))
+        line = int(m.group(1)) if m else None
+        message = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc))
+        raise ConfigError(Origin(str(path), line), f"invalid TOML: {message}") from None
+
+
+def _included_parameters(value, base: Path, at: Origin) -> tuple[dict, dict[str, Origin]]:
+    """A component's ``include``: parameter files (paths relative to the graph file), each a flat table of
+    ``name = value``; a later file wins over an earlier one. Returns the values and each one's origin."""
+    files = [value] if isinstance(value, str) else value
+    if not isinstance(files, list) or not files or not all(isinstance(f, str) and f for f in files):
+        raise ConfigError(at, "include must be a parameter file or a list of them (paths relative to the graph file)")
+    values: dict = {}
+    origins: dict[str, Origin] = {}
+    for name in files:
+        path = (base / name) if not Path(name).is_absolute() else Path(name)
+        data, text = _read_toml(path, at, "parameter file")
+        lines = {}
+        for lineno, line in enumerate(text.splitlines(), start=1):
+            k = _KEY.match(line)
+            if k:
+                lines.setdefault(k.group(2).strip(), lineno)
+        for key, v in data.items():
+            if isinstance(v, dict):
+                raise ConfigError(Origin(str(path), lines.get(key)), f"'{key}' is a table; a parameter file holds "
+                                                                     "only name = value lines")
+            values[key] = v
+            origins[key] = Origin(str(path), lines.get(key))
+    return values, origins
 
 
 def load_toml(path: str | Path) -> System:
@@ -189,9 +230,13 @@ def load_toml(path: str | Path) -> System:
         params = item.get("parameters", {})
         if not isinstance(params, dict):
             raise ConfigError(origin, "parameters must be a table of name = value")
-        comp.parameters = dict(params)
-        comp.parameter_origins = {k: loc.origin(file, "components", i, k if k in loc_keys(loc, i) else "parameters")
-                                  for k in params}
+        comp.parameters, comp.parameter_origins = {}, {}
+        if "include" in item:
+            comp.parameters, comp.parameter_origins = _included_parameters(
+                item["include"], path.parent, loc.origin(file, "components", i, "include"))
+        comp.parameters.update(params)  # the component's own values win over its included files
+        comp.parameter_origins.update(
+            {k: loc.origin(file, "components", i, k if k in loc_keys(loc, i) else "parameters") for k in params})
         system.components.append(comp)
 
     connections = data.get("connections", [])

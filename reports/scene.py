@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..models.robot import talos
+
 
 def _components_with(columns: list[str], port: str, size: int) -> list[str]:
     found = []
@@ -45,7 +47,7 @@ def write_scene(folder: str | Path, every: float = 0.02, recording_id: str | Non
         return None
     stride = max(1, int(round(every / max(time[1] - time[0], 1e-12))))
     rows = np.arange(0, len(time), stride)
-    robots = [c for c in _components_with(columns, "base_pose", 7) if f"{c}.q[32]" in columns]
+    robots = [c for c in _components_with(columns, "base_pose", 7) if f"{c}.q[{talos.NJ}]" in columns]
     walkers = [c for c in _components_with(columns, "left_foot_ref", 7) if f"{c}.zmp_ref[2]" in columns]
     if not robots and not walkers:
         return None
@@ -73,14 +75,13 @@ def _robot(rec, table, comp: str, rows: np.ndarray, times) -> None:
     import pinocchio as pin
     import rerun as rr
 
-    from ..models.robot import talos
     from ..models.robot.mjcf_tree import load_talos_source
 
     source = load_talos_source()
     model, visual = source.model, source.visual
     data, gdata = model.createData(), visual.createData()
     pose = _block(table, comp, "base_pose", 7)[rows]
-    joints = _block(table, comp, "q", 32)[rows]
+    joints = _block(table, comp, "q", talos.NJ)[rows]
     n = len(rows)
     placements = {g.name: (np.empty((n, 3)), np.empty((n, 3, 3))) for g in visual.geometryObjects}
     for k in range(n):

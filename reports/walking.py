@@ -12,6 +12,8 @@ import re
 
 import numpy as np
 
+from ..models.robot import talos
+
 
 def _find(columns: list[str], ports: tuple[str, ...]) -> str | None:
     for c in columns:
@@ -32,8 +34,8 @@ def _yaw(quat_wxyz: np.ndarray) -> np.ndarray:
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
-TALOS_SOLE = (0.205, 0.122)
-"""Talos' sole (length, width) [m]: the collision boxes of the MJCF (models/robot/mjcf_collision.py)."""
+TALOS_SOLE = talos.SOLE_SIZE
+"""Talos' sole (length, width) [m]: the collision boxes of the MJCF (models/robot/talos.py)."""
 
 
 def _hull(points: np.ndarray) -> np.ndarray:

@@ -6,10 +6,10 @@ import casadi as ca
 import pytest
 
 from cosot.fmus.build import build
-from cosot.fmus.spec import CasadiKernel, EntitySpec, Parameter, Port
+from cosot.models.entity import CasadiKernel, Entity, Parameter, Port
 
 
-def mass_damper_spec(name: str = "toy") -> EntitySpec:
+def mass_damper_spec(name: str = "toy") -> Entity:
     """A 1D mass-damper m a + b v = f, explicit Euler, written inline (no asset files).
 
     Outputs: position, velocity and 2 f (a direct feedthrough, to exercise the
@@ -21,15 +21,15 @@ def mass_damper_spec(name: str = "toy") -> EntitySpec:
     x_next = ca.vertcat(x[0] + h * x[1], x[1] + h * (u[0] - p[1] * x[1]) / p[0])
     step = ca.Function("step", [t, h, x, u, p], [x_next])
     output = ca.Function("output", [t, x, u, p], [ca.vertcat(x[0], x[1], 2 * u[0])])
-    return EntitySpec(
+    return Entity(
         name=name,
         description="mass-damper test model",
         inputs=(Port("f", 1, "N", "force"),),
         outputs=(Port("pos", 1, "m"), Port("vel", 1, "m/s"), Port("twice_f", 1, "N")),
         parameters=(
-            Parameter("mass", 1, "kg", 1.0, min=1e-6, max=1e3, tunable=False),
-            Parameter("damping", 1, "N.s/m", 0.5, min=0.0),
-            Parameter("x0", 1, "m", 0.0),
+            Parameter("mass", 1, "kg", start=1.0, min=1e-6, max=1e3, tunable=False),
+            Parameter("damping", 1, "N.s/m", start=0.5, min=0.0),
+            Parameter("x0", 1, "m", start=0.0),
         ),
         kernel=CasadiKernel(init, step, output),
         default_step=0.01,
@@ -66,11 +66,11 @@ def _scalar_spec(name, description, output_expr, *, with_state=False, inputs=("u
     x_next = x + h * u[0] if with_state else ca.SX.zeros(0)
     step = ca.Function("step", [t, h, x, u, p], [x_next])
     output = ca.Function("output", [t, x, u, p], [output_expr(t, x, u, p)])
-    return EntitySpec(
+    return Entity(
         name=name, description=description,
         inputs=tuple(Port(n, 1, "", n) for n in inputs),
         outputs=(Port("y", 1, "", "output"),),
-        parameters=tuple(Parameter(n, 1, "", v) for n, v in params),
+        parameters=tuple(Parameter(n, 1, "", start=v) for n, v in params),
         kernel=CasadiKernel(init, step, output), default_step=0.01, default_stop=1.0,
     )
 

@@ -13,7 +13,7 @@ import pytest
 
 from cosot.fmus import units
 from cosot.fmus.build import build
-from cosot.fmus.spec import CasadiKernel, EntitySpec, Parameter, Port, SpecError
+from cosot.models.entity import CasadiKernel, Entity, Parameter, Port, EntityError
 
 from conftest import mass_damper_spec
 
@@ -30,7 +30,7 @@ def test_rebuilds_only_what_changed(tmp_path):
     # same inputs, same bytes (fixed zip timestamps, deterministic token and C)
     assert forced.fmi2.read_bytes() == bytes2 and forced.fmi3.read_bytes() == bytes3
     guid = fmpy.read_model_description(str(forced.fmi2)).guid
-    changed = EntitySpec(**{**spec.__dict__, "default_stop": 2.0})
+    changed = Entity(**{**spec.__dict__, "default_stop": 2.0})
     assert build(changed, root=tmp_path).rebuilt
     assert fmpy.read_model_description(str(forced.fmi2)).guid != guid  # another spec, another token
 
@@ -91,13 +91,13 @@ def test_spec_rejects_bad_entities():
         dict(default_step=0.0),
     ]
     for change in bad:
-        with pytest.raises(SpecError):
-            EntitySpec(**{**base.__dict__, **change})
+        with pytest.raises(EntityError):
+            Entity(**{**base.__dict__, **change})
     t, x = ca.SX.sym("t"), ca.SX.sym("x", 3)
-    with pytest.raises(SpecError, match="kernel function 'step' has inputs"):
-        EntitySpec(**{**base.__dict__, "kernel": CasadiKernel(ca.Function("i", [ca.SX.sym("p", 3)], [x[:1] * 0]),
+    with pytest.raises(EntityError, match="kernel function 'step' has inputs"):
+        Entity(**{**base.__dict__, "kernel": CasadiKernel(ca.Function("i", [ca.SX.sym("p", 3)], [x[:1] * 0]),
                                                                 base.kernel.step, base.kernel.output)})
-    with pytest.raises(SpecError, match="start values"):
+    with pytest.raises(EntityError, match="start values"):
         Port("v", 2, start=(1.0, math.nan)).start_values
 
 

@@ -5,14 +5,15 @@ orchestrator, as `cosot run` runs them."""
 from __future__ import annotations
 
 import re
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cosot.fmus.entities import COMMAND_PARSERS
-from cosot.models.robot.stance import standing_posture
+from cosot.models.robot import talos
+from cosot.models.robot.stance import parameter_files, standing_posture
+from cosot.orchestrator.toml_config import load_toml
 from cosot.orchestrator.api import load_system
 from cosot.reports.walking import support_margin, walking_figures
 
@@ -84,13 +85,17 @@ def test_rerunning_a_config_gives_identical_traces():
 
 
 def _parameters(config: Path) -> dict:
-    return {c["name"]: c.get("parameters", {}) for c in tomllib.loads(config.read_text())["components"]}
+    return {c.name: c.parameters for c in load_toml(config).components}
 
 
 @pytest.mark.parametrize("config", ["stand.toml", "walk_forward.toml"])
 def test_the_configs_start_from_the_standing_posture(config):
-    """The numbers in the configs are python -m cosot.models.robot.stance's (printed to 1e-9)."""
-    stance = standing_posture((0, 0.085, 0), (0, -0.085, 0), (0, 0, 0.8767))
+    """The configs include python -m cosot.models.robot.stance's numbers (printed to 1e-9), and its files are
+    what it writes now."""
+    feet_y, height = talos.WALKING_FEET_Y, talos.WALKING_COM_HEIGHT
+    stance = standing_posture((0, feet_y, 0), (0, -feet_y, 0), (0, 0, height))
+    for name, text in parameter_files(stance, feet_y, height).items():
+        assert (CONFIGS / "params" / name).read_text() == text, f"regenerate configs/params/{name}"
     params = _parameters(CONFIGS / config)
     for comp, name, want in (("robot", "q0", stance.joints), ("robot", "base_xy", stance.base_xy),
                              ("sot", "q_init", stance.joints), ("sot", "posture_ref", stance.joints),

@@ -34,7 +34,7 @@ def built(tmp_path_factory):
 def test_generated_c_names_and_sizes(built):
     entity, external, lib = built
     assert set(external) == {"sot_init", "sot_step", "sot_output"}
-    assert external["sot_step"].size1_out(0) == entity.state_size
+    assert external["sot_step"].size1_out(0) == entity.nx
     assert external["sot_output"].size1_out(0) == sum(p.size for p in entity.outputs)
     print(f"\ngenerated C compiled in {lib.seconds:.1f} s")
 

@@ -18,7 +18,7 @@ import pinocchio as pin
 import pytest
 
 from cosot.models.robot import symbolic, talos
-from cosot.models.sot import so3
+from cosot.models.robot import so3
 from cosot.models.sot.features import (ComFeature, JointLimitsFeature, PoseFeature, PostureFeature,
                                        RelativePoseFeature, WaistFeature)
 from cosot.models.sot.integrate import integrate_base

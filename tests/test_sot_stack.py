@@ -398,7 +398,7 @@ def test_outputs_hold_the_last_tick_and_init_sets_the_command(entity):
     y0 = entity.split("outputs", np.array(entity.kernel.output(0.0, x0, u, p)).ravel())
     np.testing.assert_array_equal(y0["q_des"], np.full(32, 0.1))
     assert not y0["dq"].any()
-    jac = cs.jacobian(entity.kernel.output(cs.SX.sym("t"), cs.SX.sym("x", entity.state_size),
+    jac = cs.jacobian(entity.kernel.output(cs.SX.sym("t"), cs.SX.sym("x", entity.nx),
                                            cs.SX.sym("u", len(u)), cs.SX.sym("p", len(p))),
                       cs.SX.sym("u", len(u)))
     assert jac.nnz() == 0       # no direct feedthrough

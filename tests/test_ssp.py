@@ -21,7 +21,7 @@ from fmpy.ssp.ssd import Parameter as FmpyParameter
 from fmpy.ssp.ssd import ParameterSet, read_ssd
 
 from cosot.fmus.build import build
-from cosot.fmus.spec import CasadiKernel, EntitySpec, Parameter, Port
+from cosot.models.entity import CasadiKernel, Entity, Parameter, Port
 from cosot.orchestrator import cli
 from cosot.orchestrator.api import load_system, read_system
 from cosot.orchestrator.ssp import read_ssp, write_ssp
@@ -35,25 +35,25 @@ CONNECTIONS = {("lag.y[1]", "gain.u[2]"), ("lag.y[2]", "gain.u[1]"), ("gain.y[1]
 PARAMETERS = {"lag": {"tau": 0.25, "u[2]": 1.0}, "gain": {"k": 0.3}}
 
 
-def lag_spec() -> EntitySpec:
+def lag_spec() -> Entity:
     t, h = ca.SX.sym("t"), ca.SX.sym("h")
     x, u, p = ca.SX.sym("x", 2), ca.SX.sym("u", 3), ca.SX.sym("p", 3)  # u = (u[1], u[2], r); p = (tau, x0)
     init = ca.Function("init", [p], [p[1:3]])
     step = ca.Function("step", [t, h, x, u, p], [x + h * (u[0:2] + u[2] - x) / p[0]])  # explicit Euler
     output = ca.Function("output", [t, x, u, p], [x])
-    return EntitySpec(name="lag", description="two first-order lags", inputs=(Port("u", 2), Port("r", 1)),
+    return Entity(name="lag", description="two first-order lags", inputs=(Port("u", 2), Port("r", 1)),
                       outputs=(Port("y", 2),),
-                      parameters=(Parameter("tau", 1, "s", 0.2, min=1e-6), Parameter("x0", 2)),
+                      parameters=(Parameter("tau", 1, "s", start=0.2, min=1e-6), Parameter("x0", 2)),
                       kernel=CasadiKernel(init, step, output), default_step=H, default_stop=STOP)
 
 
-def gain_spec() -> EntitySpec:
+def gain_spec() -> Entity:
     t, h = ca.SX.sym("t"), ca.SX.sym("h")
     x, u, p = ca.SX.sym("x", 0), ca.SX.sym("u", 2), ca.SX.sym("p", 1)
     none = ca.SX(0, 1)
     output = ca.vertcat(p[0] * u, p[0] * (u[0] + u[1]))
-    return EntitySpec(name="gain", description="a gain and the gained sum", inputs=(Port("u", 2),),
-                      outputs=(Port("y", 2), Port("total", 1)), parameters=(Parameter("k", 1, "", 1.0),),
+    return Entity(name="gain", description="a gain and the gained sum", inputs=(Port("u", 2),),
+                      outputs=(Port("y", 2), Port("total", 1)), parameters=(Parameter("k", 1, "", start=1.0),),
                       kernel=CasadiKernel(ca.Function("init", [p], [none]),
                                           ca.Function("step", [t, h, x, u, p], [none]),
                                           ca.Function("output", [t, x, u, p], [output])),

@@ -10,7 +10,7 @@ import pytest
 
 from cosot.models.walking import codegen
 from cosot.models.walking import footsteps as fs
-from cosot.models.walking import pattern_generator as pg
+from cosot.models.walking import pg
 from cosot.models.walking.simulate import run_kernel
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")

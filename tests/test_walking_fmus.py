@@ -12,7 +12,7 @@ from cosot.fmus import entities
 from cosot.fmus.build import build
 from cosot.orchestrator.check import Instance
 from cosot.models.walking import footsteps as fs
-from cosot.models.walking import pattern_generator as pg
+from cosot.models.walking import pg
 from cosot.models.walking.parsecmd import parse_pg_commands
 from cosot.models.walking.simulate import run_kernel
 from cosot.orchestrator.api import load_system

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cosot.models.robot import talos
 from cosot.models.walking import footsteps as fs
 from cosot.models.walking import reference
 from cosot.models.walking.safe_area import DEFAULT_POLYGON_RIGHT, DEFAULT_THETA_RIGHT, check_polygon
@@ -39,7 +40,7 @@ def _pose(H):
 
 def test_hand_at_rest_steps_on_the_spot(decide):
     # standing still, the hand is at rest relative to both feet (the parameters are Talos' half-sitting)
-    hand = _pose(_hand_at_rest(LEFT, np.array(fs.TALOS_HAND_REST_IN_LEFT)))
+    hand = _pose(_hand_at_rest(LEFT, np.array(talos.RIGHT_HAND_REST_IN_LEFT_SOLE)))
     fp, req = decide(hand, LEFT, RIGHT, 1.0, 1.0)           # left support: where the right foot goes
     np.testing.assert_allclose(fp, [0.0, -0.17, 0.0], atol=1e-4)
     assert req == 1.0
@@ -51,7 +52,7 @@ def test_hand_at_rest_steps_on_the_spot(decide):
 
 
 def test_hand_moved_forward_and_turned(decide):
-    rest = np.array(fs.TALOS_HAND_REST_IN_RIGHT)
+    rest = np.array(talos.RIGHT_HAND_REST_IN_RIGHT_SOLE)
     # the hand pulled 0.1 m forward and turned 0.1 rad: the right foot follows (left support)
     T = np.eye(4)
     T[:3, :3] = [[np.cos(0.1), -np.sin(0.1), 0], [np.sin(0.1), np.cos(0.1), 0], [0, 0, 1]]
@@ -77,7 +78,7 @@ def test_clip_is_a_projection(decide):
     lo, hi = DEFAULT_THETA_RIGHT
     boundary = np.vstack([V[i] + s * (V[(i + 1) % len(V)] - V[i]) for i in range(len(V))
                           for s in np.linspace(0, 1, 400)])
-    rest = np.array(fs.TALOS_HAND_REST_IN_RIGHT)
+    rest = np.array(talos.RIGHT_HAND_REST_IN_RIGHT_SOLE)
     n_in = n_out = 0
     for _ in range(150):
         target = [rng.uniform(-0.3, 0.4), rng.uniform(-0.45, -0.05), rng.uniform(-0.8, 0.8)]
@@ -145,4 +146,4 @@ def test_parameter_checks():
         fs.footsteps_parameter_vector(safearea=0)
     check_polygon(DEFAULT_POLYGON_RIGHT)
     e = fs.footstep_decider_entity()
-    assert e.state_size == 0 and e.kernel.output.name() == "footsteps_output"
+    assert e.nx == 0 and e.kernel.output.name() == "footsteps_output"

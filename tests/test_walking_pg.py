@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cosot.models.walking import parse_pg_commands, reference
-from cosot.models.walking import pattern_generator as pg
+from cosot.models.walking import pg
 from cosot.models.walking.pose import compose
 from cosot.models.walking.preview import PreviewFilter, cart_table, preview_gains
 from cosot.models.walking.simulate import run_kernel
@@ -435,7 +435,7 @@ def test_parameter_checks():
 
 def test_entity_description():
     e = pg.pattern_generator_entity()
-    assert e.name == "pg" and e.state_size == pg.STATE.size
+    assert e.name == "pg" and e.nx == pg.STATE.size
     assert [p.name for p in e.outputs][:4] == ["com", "com_vel", "com_acc", "zmp_ref"]
     assert e.kernel.step.name() == "pg_step" and e.kernel.init.name() == "pg_init"
     p = e.vector("parameters")

@@ -54,6 +54,27 @@ NV = 38
 NJ = 32
 """Number of actuated joints."""
 
+GRAVITY = 9.81
+"""[m/s2] gravity along -z: pinocchio's default, which the MJCF, the plant and the walking models use."""
+
+SOLE_SIZE = (0.205, 0.122)
+"""[m] the soles' length (along the sole x) and width (along y): the SRDF's foot size, the MJCF's box soles,
+the support polygon of the walking reports (tests/test_talos_constants.py checks it against the SRDF)."""
+
+WALKING_FEET_Y = 0.085
+"""[m] half the distance between the soles of the walking stance (the pattern generator's initial footprints)."""
+
+WALKING_COM_HEIGHT = 0.8767
+"""[m] the walking stance's CoM height above the soles: the LIPM height z_c of the pattern generator."""
+
+_HAND_QUAT = tuple(float(v) for v in np.array([0.10711, -0.19428, 0.11038, 0.96881])
+                   / np.linalg.norm([0.10711, -0.19428, 0.11038, 0.96881]))
+RIGHT_HAND_REST_IN_LEFT_SOLE = (0.11807, -0.52037, 0.78154) + _HAND_QUAT
+"""The right gripper (gripper_right_base_link) at half_sitting in the left sole frame: position [m], quaternion
+(w, x, y, z) -- the footstep decider's rest pose Rh_r^lf (paper 001 eq. 6); checked against pinocchio by a test."""
+RIGHT_HAND_REST_IN_RIGHT_SOLE = (0.11807, -0.35037, 0.78183) + _HAND_QUAT
+"""The same in the right sole frame (Rh_r^rf)."""
+
 URDF_NAME = "talos_reduced.urdf"
 SRDF_NAME = "talos.srdf"
 HALF_SITTING = "half_sitting"

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import casadi as cs
 
-from . import so3
+from ..robot import so3
 from ..robot import spatial as sp
 
 

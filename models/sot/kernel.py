@@ -39,9 +39,8 @@ from dataclasses import dataclass
 import casadi as cs
 import numpy as np
 
-from ..walking.layout import Layout
-from ..walking.spec import EntityDescription, Kernel, Parameter, Port, parameter, port
-from . import so3
+from ..entity import CasadiKernel, Entity, Layout, parameter, port
+from ..robot import so3
 from .integrate import integrate_base, integrate_joints
 from .stack import INPUT, PARAMETER, StackOfTasks
 
@@ -84,7 +83,7 @@ class SotFunctions:
 
 
 def build_entity(stack: StackOfTasks, robot_data: RobotData, prefix: str = "sot",
-                 default_step: float = 0.005) -> EntityDescription:
+                 default_step: float = 0.005) -> Entity:
     """The entity description (ports, parameters, state, kernel) of ``stack``; C names ``<prefix>_step`` ..."""
     robot = stack.robot
     nv, nq = robot.nv, robot.nq
@@ -99,7 +98,7 @@ def build_entity(stack: StackOfTasks, robot_data: RobotData, prefix: str = "sot"
         port("q", nj, "rad", "measured joint angles, pinocchio order", q0[7:]),
     ]
     for src in stack.sources(INPUT):
-        inputs.append(Port(src.name, src.size, src.unit, src.description, src.start))
+        inputs.append(port(src.name, src.size, src.unit, src.description, src.start))
     for name in tasks:
         inputs.append(port(f"{name}_active", 1, "1", f"1: task {name} is in the stack, 0: dropped", 1.0))
 
@@ -139,7 +138,7 @@ def build_entity(stack: StackOfTasks, robot_data: RobotData, prefix: str = "sot"
             params.append(parameter(f"{st.task.name}_damping", 1, "", f"mu of task {st.task.name}'s own "
                                     "pseudo-inverse, instead of damping", st.task.damping, 0.0, 10.0))
     for src in stack.sources(PARAMETER):
-        params.append(Parameter(src.name, src.size, src.unit, src.description, src.start))
+        params.append(parameter(src.name, src.size, src.unit, src.description, src.start))
 
     U = Layout([(pt.name, pt.size, pt.description) for pt in inputs])
     Y = Layout([(pt.name, pt.size, pt.description) for pt in outputs])
@@ -184,11 +183,11 @@ def build_entity(stack: StackOfTasks, robot_data: RobotData, prefix: str = "sot"
     x0 = cs.vertcat(ps["base_pose_init"], ps["q_init"], cs.SX(nv + n_tasks + stack.error_size + 1, 1))
     init = cs.Function(f"{prefix}_init", [p], [cs.densify(x0)], ["p"], ["x0"])
 
-    return EntityDescription(
+    return Entity(
         name=prefix,
         description=stack.description or f"Stack of tasks '{stack.name}' (paper 000 eq. 8-9)",
-        inputs=tuple(inputs), outputs=outputs, parameters=tuple(params), state_size=X.size,
-        kernel=Kernel(init, step, output), default_step=default_step,
+        inputs=tuple(inputs), outputs=outputs, parameters=tuple(params),
+        kernel=CasadiKernel(init, step, output), default_step=default_step,
         extra={"functions": SotFunctions(init, step, output, control), "stack": stack,
                "state_layout": X, "input_layout": U, "output_layout": Y, "parameter_layout": P},
     )

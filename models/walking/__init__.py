@@ -2,7 +2,7 @@
 
 * :func:`pattern_generator_entity` / :func:`footstep_decider_entity` — the entities (ports,
   parameters, casadi kernel ``init``/``step``/``output``); the pattern generator's modules are in
-  :mod:`.pg` (:mod:`.pattern_generator` keeps its names importable);
+  :mod:`.pg`;
 * :func:`pg_parameter_vector`, :func:`footsteps_parameter_vector` — parameter vectors;
 * :func:`parse_pg_commands` — ``:singlesupporttime 0.780 ...`` -> parameter values;
 * :mod:`.reference` — plain numpy references of the same equations.

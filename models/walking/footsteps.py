@@ -24,17 +24,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .layout import Layout
+from ..entity import CasadiKernel, Entity, Layout, parameter, port
+from ..robot import talos
 from .pose import frame_inverse, frame_mul, frame_to_footprint, quaternion_matrix
 from .safe_area import DEFAULT_POLYGON_RIGHT, DEFAULT_THETA_RIGHT, NVERT, check_polygon, clip
-from .spec import EntityDescription, Kernel, parameter, port
-
-# Talos' right gripper (gripper_right_base_link) at half_sitting in each sole frame
-# (example-robot-data 6.0.0 talos_reduced.urdf + talos.srdf, pinocchio 4.1).
-_TALOS_HAND_QUAT = tuple(float(v) for v in np.array([0.10711, -0.19428, 0.11038, 0.96881])
-                         / np.linalg.norm([0.10711, -0.19428, 0.11038, 0.96881]))
-TALOS_HAND_REST_IN_LEFT = (0.11807, -0.52037, 0.78154) + _TALOS_HAND_QUAT
-TALOS_HAND_REST_IN_RIGHT = (0.11807, -0.35037, 0.78183) + _TALOS_HAND_QUAT
 
 INPUTS = (
     port("hand_pose", 7, "", "hand pose in the world: position [m], unit quaternion (w, x, y, z)", (0, 0, 0, 1, 0, 0, 0)),
@@ -49,8 +42,8 @@ OUTPUTS = (
 )
 PARAMETERS = (
     parameter("hand_rest_in_left", 7, "", "hand rest pose Rh_r^lf in the left sole frame (position [m], quaternion)",
-              TALOS_HAND_REST_IN_LEFT, -10.0, 10.0),
-    parameter("hand_rest_in_right", 7, "", "hand rest pose Rh_r^rf in the right sole frame", TALOS_HAND_REST_IN_RIGHT,
+              talos.RIGHT_HAND_REST_IN_LEFT_SOLE, -10.0, 10.0),
+    parameter("hand_rest_in_right", 7, "", "hand rest pose Rh_r^rf in the right sole frame", talos.RIGHT_HAND_REST_IN_RIGHT_SOLE,
               -10.0, 10.0),
     parameter("safe_area", 2 * NVERT, "m", "SafeArea polygon (x, y pairs, counter-clockwise) of the right foot "
               "relative to the left support foot; mirrored for the left foot",
@@ -131,15 +124,15 @@ def footsteps_parameter_vector(**overrides) -> np.ndarray:
 _CACHE: dict[str, FootstepFunctions] = {}
 
 
-def footstep_decider_entity(prefix: str = "footsteps") -> EntityDescription:
+def footstep_decider_entity(prefix: str = "footsteps") -> Entity:
     """The ``footsteps`` entity: ports, parameters, state size (0) and kernel."""
     if prefix not in _CACHE:
         _CACHE[prefix] = build_functions(prefix)
     f = _CACHE[prefix]
-    return EntityDescription(
+    return Entity(
         name=prefix,
         description="Footstep decider (paper 001 V): eq. 6 from the hand pose in the support-foot frame, "
                     "clipped into the SafeArea.",
-        inputs=INPUTS, outputs=OUTPUTS, parameters=PARAMETERS, state_size=0,
-        kernel=Kernel(f.init, f.step, f.output),
+        inputs=INPUTS, outputs=OUTPUTS, parameters=PARAMETERS,
+        kernel=CasadiKernel(f.init, f.step, f.output),
     )

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from .pattern_generator import NQ
+from .pg.declaration import NQ
 
 
 @dataclass(frozen=True)
@@ -103,3 +103,14 @@ def parse_pg_commands(text: str) -> dict:
             out[cmd.parameter] = v
         i = j
     return out
+
+
+def pg_commands(text: str) -> dict[str, list[float]]:
+    """``parsecmd`` of the pattern generator entity: the commands' parameters, with the preview gains and the
+    footprint count recomputed for the new height and tick (name -> values, for the orchestrator to set)."""
+    from .pg import pg_parameter_values
+
+    changed = parse_pg_commands(text)
+    values = pg_parameter_values(**changed)
+    derived = {"preview_gain_integral", "preview_gain_state", "preview_moments", "initial_footprint_count"}
+    return {k: v.tolist() for k, v in values.items() if k in changed or k in derived}

@@ -39,6 +39,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..robot import talos
+
 NMOMENTS = 5     # the deviation polynomials are of degree <= 4
 
 
@@ -80,7 +82,7 @@ def _dare(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: float, tol: float = 1e
     raise RuntimeError("the preview-control Riccati equation did not converge; check z_c, g and the tick")
 
 
-def preview_gains(z_c: float, g: float = 9.81, h: float = 0.005, horizon: int = 320,
+def preview_gains(z_c: float, g: float = talos.GRAVITY, h: float = 0.005, horizon: int = 320,
                   q_error: float = 1.0, r_jerk: float = 1e-6) -> PreviewGains:
     """Gains of Kajita's preview controller and their moment table.
 

@@ -6,7 +6,7 @@ from typing import Callable
 
 import numpy as np
 
-from .layout import Layout
+from ..entity import Layout
 
 
 def run_kernel(init, step, output, p: np.ndarray, duration: float, tick: float, inputs: Layout,

@@ -59,9 +59,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from ..sot import so3
-from .layout import Layout
-from .spec import EntityDescription, Kernel, parameter, port
+from ..entity import CasadiKernel, Entity, Layout, parameter, port
+from ..robot import so3
 
 IDENTITY = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
 POSE = "position [m] then unit quaternion (w, x, y, z), world frame"
@@ -196,15 +195,15 @@ def build_functions(prefix: str = "stabilizer") -> StabilizerFunctions:
 _CACHE: dict[str, StabilizerFunctions] = {}
 
 
-def stabilizer_entity(prefix: str = "stabilizer") -> EntityDescription:
+def stabilizer_entity(prefix: str = "stabilizer") -> Entity:
     """The ``stabilizer`` entity: ports, parameters, state size and kernel."""
     if prefix not in _CACHE:
         _CACHE[prefix] = build_functions(prefix)
     f = _CACHE[prefix]
-    return EntityDescription(
+    return Entity(
         name=prefix,
         description="Walking stabilizer (the role of HRP-2's, paper 001 II-A): foot force difference control, "
                     "ZMP feedback on the CoM reference, feet reference twists.",
-        inputs=INPUTS, outputs=OUTPUTS, parameters=PARAMETERS, state_size=X.size,
-        kernel=Kernel(f.init, f.step, f.output),
+        inputs=INPUTS, outputs=OUTPUTS, parameters=PARAMETERS,
+        kernel=CasadiKernel(f.init, f.step, f.output),
     )

@@ -24,7 +24,7 @@ from typing import Sequence
 import casadi as cs
 import numpy as np
 
-from .. import so3
+from ...robot import so3
 from .base import Feature, FeatureValue, check_frame, placement_function, quaternion_wxyz_from_rotation
 
 

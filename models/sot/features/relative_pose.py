@@ -18,7 +18,7 @@ from typing import Sequence
 import casadi as cs
 import numpy as np
 
-from .. import so3
+from ...robot import so3
 from ...robot import spatial as sp
 from .base import Feature, FeatureValue, check_frame, placement_function, quaternion_wxyz_from_rotation
 

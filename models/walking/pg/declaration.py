@@ -9,17 +9,15 @@ build. The equations that use these quantities are in the sibling modules.
 
 from __future__ import annotations
 
+from ...entity import Layout, parameter, port
+from ...robot import talos
 from .. import lipm
-from ..layout import Layout
 from ..preview import NMOMENTS, preview_gains
-from ..spec import parameter, port
 
-# Robot numbers -------------------------------------------------------------------------------
-# Talos, example-robot-data 6.0.0, talos_reduced.urdf + srdf half_sitting (pinocchio 4.1 centerOfMass):
-# CoM 0.8767 m above the soles; soles at y = +-0.085 m; right gripper pose in each sole frame.
-TALOS_COM_HEIGHT = 0.8767
-TALOS_FEET_Y = 0.085
-TALOS_SOLE_SIZE = (0.2, 0.11)    # [m] sole length and width (the support polygon)
+# Robot numbers (models/robot/talos.py) --------------------------------------------------------
+TALOS_COM_HEIGHT = talos.WALKING_COM_HEIGHT   # [m] z_c of the LIPM
+TALOS_FEET_Y = talos.WALKING_FEET_Y           # [m] the initial soles at y = +-TALOS_FEET_Y
+TALOS_SOLE_SIZE = talos.SOLE_SIZE             # [m] sole length and width (the support polygon)
 
 # Structural sizes ----------------------------------------------------------------------------
 NSLOT = 7
@@ -78,14 +76,14 @@ OUTPUTS = (
 
 
 def _default_parameters():
-    g = preview_gains(TALOS_COM_HEIGHT, 9.81, 0.005, NPREVIEW)
+    g = preview_gains(TALOS_COM_HEIGHT, talos.GRAVITY, 0.005, NPREVIEW)
     return (
         parameter("single_support_time", 1, "s", "single support duration", 0.78, 0.05, 10.0),
         parameter("double_support_time", 1, "s", "double support duration between steps", 0.1, 0.005, 5.0),
         parameter("initial_double_support_time", 1, "s", "double support before the first step from rest", 0.8, 0.05, 10.0),
         parameter("final_double_support_time", 1, "s", "double support ending at rest after the last step", 1.2, 0.05, 20.0),
         parameter("com_height", 1, "m", "constant CoM height z_c above the ground (LIPM)", TALOS_COM_HEIGHT, 0.1, 5.0),
-        parameter("gravity", 1, "m/s2", "gravity g", 9.81, 0.1, 100.0),
+        parameter("gravity", 1, "m/s2", "gravity g", talos.GRAVITY, 0.1, 100.0),
         parameter("step_height", 1, "m", "swing foot apex height", 0.05, 0.0, 0.5),
         parameter("step_width", 1, "m", "lateral distance of a step on the spot", 2 * TALOS_FEET_Y, 0.0, 1.0),
         parameter("left_foot_initial", 7, "", "initial left sole pose (position [m], quaternion w, x, y, z)",

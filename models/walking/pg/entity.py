@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..preview import preview_gains
-from ..spec import EntityDescription, Kernel
+from ...entity import CasadiKernel, Entity
 from .declaration import INPUTS, NPREVIEW, NQ, OUTPUTS, PARAMETERS, STATE, TIMES
 from .kernel import PatternGeneratorFunctions, build_functions
 
@@ -67,17 +67,22 @@ def pg_parameter_vector(**overrides) -> np.ndarray:
 _CACHE: dict[str, PatternGeneratorFunctions] = {}
 
 
-def pattern_generator_entity(prefix: str = "pg") -> EntityDescription:
-    """The ``pg`` entity: ports, parameters, state size and kernel."""
+def pattern_generator_entity(prefix: str = "pg") -> Entity:
+    """The ``pg`` entity: ports, parameters and kernel; its step advances one control tick (a doStep of h
+    runs h / tick of them), and its ``parsecmd`` language is :func:`..parsecmd.pg_commands`."""
+    from ..parsecmd import pg_commands
+
     if prefix not in _CACHE:
         _CACHE[prefix] = build_functions(prefix)
     f = _CACHE[prefix]
-    return EntityDescription(
+    return Entity(
         name=prefix,
         description="Walking pattern generator after Morisawa (paper 001 III): analytical CoM/ZMP on a "
                     "three-step window, on-line footprint modification with time shift, orthogonal ZMP "
                     "correction by preview control, swing-foot trajectories.",
-        inputs=INPUTS, outputs=OUTPUTS, parameters=PARAMETERS, state_size=STATE.size,
-        kernel=Kernel(f.init, f.step, f.output),
+        inputs=INPUTS, outputs=OUTPUTS, parameters=PARAMETERS,
+        kernel=CasadiKernel(f.init, f.step, f.output, substep="tick"),
+        default_stop=12.0,
+        commands=pg_commands,
         extra={"functions": f, "state_layout": STATE},
     )

@@ -1,16 +1,21 @@
-"""Kernel kind 2: a Modelica model -> casadi ODE (models/modelica) -> fixed-step entity spec.
+"""Kernel kind 2: a Modelica model -> casadi ODE (translate.py) -> a fixed-step :class:`Entity`.
 
 The ODE ``xdot = f(t, x, u, p)`` from rumoca's flattened DAE is wrapped in a
 classical Runge-Kutta step; the FMU runs ceil(h / substep) of them per doStep,
-with ``substep`` [s] an extra parameter of the FMU.
+with ``substep`` [s] an extra parameter of the entity. The three Modelica
+entities of cosot are declared at the end.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import casadi as ca
 
-from ..models.modelica import translate
-from .spec import CasadiKernel, EntitySpec, Parameter, Port
+from ..entity import CasadiKernel, Entity, Parameter, Port
+from . import translate
+
+HERE = Path(__file__).resolve().parent
 
 
 def rk4_step(ode: ca.Function, np_model: int) -> ca.Function:
@@ -27,9 +32,9 @@ def rk4_step(ode: ca.Function, np_model: int) -> ca.Function:
     return ca.Function("step", [t, h, x, u, p], [x_next], ["t", "h", "x", "u", "p"], ["x_next"])
 
 
-def spec_from_modelica(path, model: str, name: str, *, substep: float = 1e-3, default_step: float = 0.005,
-                       default_stop: float = 10.0) -> EntitySpec:
-    """An entity spec from a Modelica model; ``substep`` [s] is the default internal step."""
+def entity_from_modelica(path, model: str, name: str, *, substep: float = 1e-3, default_step: float = 0.005,
+                         default_stop: float = 10.0) -> Entity:
+    """An entity from a Modelica model; ``substep`` [s] is the default internal step."""
     m = translate.load(path, model)
     np_model = sum(v.size for v in m.parameters)
     t, x = ca.SX.sym("t"), ca.SX.sym("x", sum(v.size for v in m.states))
@@ -38,14 +43,13 @@ def spec_from_modelica(path, model: str, name: str, *, substep: float = 1e-3, de
     output = ca.Function("output", [t, x, u, p], [m.output(t, x, u, p[:np_model])], ["t", "x", "u", "p"], ["y"])
     init = ca.Function("init", [p], [m.init(p[:np_model])], ["p"], ["x0"])
     parameters = tuple(
-        Parameter(v.name, v.size, v.unit, v.start,
+        Parameter(v.name, v.size, v.unit, description=v.description, start=v.start,
                   min=-float("inf") if v.min is None else v.min,
-                  max=float("inf") if v.max is None else v.max,
-                  description=v.description)
+                  max=float("inf") if v.max is None else v.max)
         for v in m.parameters
-    ) + (Parameter("substep", 1, "s", substep, min=1e-7, max=1.0,
-                   description="internal fixed step of the RK4 integrator [s]"),)
-    return EntitySpec(
+    ) + (Parameter("substep", 1, "s", description="internal fixed step of the RK4 integrator [s]", start=substep,
+                   min=1e-7, max=1.0),)
+    return Entity(
         name=name,
         description=m.description or f"Modelica model {m.name}",
         inputs=tuple(Port(v.name, v.size, v.unit, v.description, v.start) for v in m.inputs),
@@ -55,3 +59,19 @@ def spec_from_modelica(path, model: str, name: str, *, substep: float = 1e-3, de
         default_step=default_step,
         default_stop=default_stop,
     )
+
+
+def admittance(name: str = "admittance") -> Entity:
+    """The 6D admittance of paper 000 eq. 11 (Admittance.mo)."""
+    return entity_from_modelica(HERE / "Admittance.mo", "Admittance", name)
+
+
+def human(name: str = "human") -> Entity:
+    """A human leader's hand trajectory (HumanOperator.mo)."""
+    return entity_from_modelica(HERE / "HumanOperator.mo", "HumanOperator", name, default_stop=20.0)
+
+
+def coupling(name: str = "coupling") -> Entity:
+    """The soft wrist coupling of DESIGN.md §2 without the robot: the wrench a leader's hand exerts on a
+    follower's hand through a spring-damper (WristCoupling.mo)."""
+    return entity_from_modelica(HERE / "WristCoupling.mo", "WristCoupling", name)

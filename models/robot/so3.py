@@ -13,7 +13,7 @@ from __future__ import annotations
 import casadi as cs
 import numpy as np
 
-from ..robot import spatial as sp
+from . import spatial as sp
 
 # Below these squared angles [rad^2] the closed forms lose digits to cancellation
 # and the Taylor series (errors below 1e-17) take over.
