@@ -1,11 +1,26 @@
 """The builder: entity spec -> generated C -> shared library -> FMI 2.0 and FMI 3.0 .fmu.
 
-Generation and compilation go to ``<build>/<entity>/`` (``src/`` generated C,
-``obj/`` objects); the FMUs to ``<build>/fmi2/<entity>.fmu`` and
-``<build>/fmi3/<entity>.fmu``. ``<build>`` is ``fmus/build`` in the checkout,
-or ``$COSOT_BUILD_DIR``. A fingerprint of everything an FMU is made from
-(spec, kernel, runtime sources, flags, tool versions) is kept beside the
-build, so an entity whose inputs did not change is not rebuilt.
+Three steps, each a function, and :func:`build` that runs them when needed:
+
+1. :func:`generate` writes the C sources (``model.c``, the layout header, the
+   runtime, the kernel) to ``<build>/<entity>/src/`` and the two
+   modelDescription.xml files to ``<build>/<entity>/xml/``;
+2. :func:`compile_binaries` compiles the objects (in parallel, once for both
+   FMI versions) into ``obj/`` and links one shared library per version;
+3. :func:`package` zips each version into ``<build>/fmi2/<entity>.fmu`` and
+   ``<build>/fmi3/<entity>.fmu`` (sorted entries, fixed timestamps: the same
+   inputs give the same bytes).
+
+``<build>`` is ``fmus/build`` in the checkout, or ``$COSOT_BUILD_DIR``. A
+:func:`fingerprint` of everything an FMU is made from (spec, kernel, resources,
+the builder's own sources and runtime C, flags, tool versions) is kept beside
+the build, so an entity whose inputs did not change is not rebuilt.
+:mod:`cosot.fmus.stamp` answers "is it up to date?" without calling the
+entity's factory at all.
+
+This module imports only the standard library at load time (casadi, the
+entity model and the XML generator are imported by the functions that use
+them), so the up-to-date check of ``cosot build`` stays quick.
 """
 
 from __future__ import annotations
@@ -13,19 +28,18 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shutil
-import subprocess
-import zipfile
+import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
-import casadi as ca
+if TYPE_CHECKING:
+    import casadi as ca
 
-from . import model_description as md
-from .spec import CasadiKernel, CKernel, EntitySpec
+    from .spec import EntitySpec
 
-RUNTIME = Path(__file__).resolve().parent / "runtime"
+HERE = Path(__file__).resolve().parent
+RUNTIME = HERE / "runtime"
 RUNTIME_COMMON = ("runtime.c", "uri.c")
 RUNTIME_HEADERS = ("cosot_runtime.h", "uri.h", "casadi_kernel.h")
 API = {2: "fmi2_api.c", 3: "fmi3_api.c"}
@@ -37,7 +51,7 @@ FMI_HEADERS = {
 CC = os.environ.get("CC", "gcc")
 STRICT = ("-std=c11", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
 COMMON = ("-O2", "-fPIC", "-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT=")
-BUILDER_VERSION = "1"
+LOOSE = ("-std=c11",)  # casadi's generated kernel: not held to our warnings
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)  # fixed, so the same inputs give the same bytes
 
 
@@ -53,9 +67,35 @@ class BuildResult:
     rebuilt: bool
 
 
+@dataclass(frozen=True)
+class Generated:
+    """What :func:`generate` wrote: the C sources to compile and the two XML files.
+
+    ``strict`` are compiled with ``STRICT`` warnings, ``loose`` with ``LOOSE``
+    flags only; ``api`` maps an FMI version to its API source (compiled
+    strict, linked into that version's binary only); ``libraries`` are the
+    shared libraries linked and shipped next to the binary.
+    """
+
+    src: Path
+    token: str
+    strict: tuple[str, ...]
+    loose: tuple[str, ...]
+    includes: tuple[str, ...]
+    libraries: tuple[Path, ...]
+    xml: dict[int, Path]  # version -> modelDescription.xml
+    sources: dict[int, tuple[str, ...]]  # version -> the files of src/ it ships under sources/
+
+
 def build_root() -> Path:
     env = os.environ.get("COSOT_BUILD_DIR")
-    return Path(env) if env else Path(__file__).resolve().parent / "build"
+    return Path(env) if env else HERE / "build"
+
+
+def fmu_paths(name: str, root: Path | None = None) -> dict[int, Path]:
+    """FMI version -> where the entity's FMU is written."""
+    root = Path(root) if root else build_root()
+    return {v: root / f"fmi{v}" / f"{name}.fmu" for v in (2, 3)}
 
 
 def fmi_headers() -> Path:
@@ -65,8 +105,41 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
+def compile_flags() -> str:
+    """The compiler and flags every build uses, as one string (fingerprinted, and compared by the stamp)."""
+    return " ".join((CC, *STRICT, *COMMON, "|", *LOOSE))
+
+
+def builder_sources() -> list[Path]:
+    """Every file of the builder that shapes an FMU besides the spec itself: this module, the XML
+    generator (model_description), units, the entity model's module(s) and the runtime C.
+
+    These are hashed into the fingerprint: editing any of them rebuilds every entity (no version
+    number to bump by hand)."""
+    from . import model_description, spec, units
+    from .spec import CasadiKernel, EntitySpec
+
+    names = {__name__, model_description.__name__, units.__name__, spec.__name__,
+             EntitySpec.__module__, CasadiKernel.__module__}
+    files = {Path(sys.modules[n].__file__).resolve() for n in names}
+    files.update(p.resolve() for p in RUNTIME.iterdir() if p.suffix in (".c", ".h"))
+    return sorted(files)
+
+
+def _builder_label(path: Path) -> str:
+    """A file's name in the fingerprint: relative to the repository, so the checkout's place does not matter."""
+    for base in (HERE.parent, HERE):
+        try:
+            return path.relative_to(base).as_posix()
+        except ValueError:
+            pass
+    return path.name
+
+
 def _kernel_functions(spec: EntitySpec) -> list[ca.Function]:
     """The kernel functions renamed to their deterministic C names ``<entity>_<role>``."""
+    import casadi as ca
+
     k = spec.kernel
     out = []
     for role, f in (("init", k.init), ("step", k.step), ("output", k.output)):
@@ -80,14 +153,22 @@ def _kernel_functions(spec: EntitySpec) -> list[ca.Function]:
 
 
 def fingerprint(spec: EntitySpec) -> str:
+    """SHA-256 of everything the entity's FMUs are made from: spec, kernel (serialized casadi functions
+    or the C kernel's sources, headers and libraries), resources, the builder's own sources
+    (:func:`builder_sources`), flags and the casadi version."""
+    import casadi as ca
+
+    from .spec import CasadiKernel
+
     h = hashlib.sha256()
 
     def feed(label: str, data: bytes | str) -> None:
         h.update(label.encode() + b"\0" + (data.encode() if isinstance(data, str) else data) + b"\0")
 
-    feed("builder", BUILDER_VERSION)
+    for path in builder_sources():
+        feed("builder:" + _builder_label(path), path.read_bytes())
     feed("casadi", ca.__version__)
-    feed("flags", " ".join((CC, *STRICT, *COMMON)))
+    feed("flags", compile_flags())
     meta = {
         "name": spec.name,
         "description": spec.description,
@@ -98,9 +179,6 @@ def fingerprint(spec: EntitySpec) -> str:
         "stop": spec.default_stop,
     }
     feed("spec", json.dumps(meta, sort_keys=True, default=str))
-    for path in sorted(RUNTIME.iterdir()):
-        if path.suffix in (".c", ".h"):
-            feed(path.name, path.read_bytes())
     for src, dest in spec.resources:
         feed("resource:" + dest, _tree_bytes(Path(src)))
     if isinstance(spec.kernel, CasadiKernel):
@@ -137,6 +215,9 @@ def _c_double(v: float) -> str:
 
 def model_c(spec: EntitySpec, token: str) -> str:
     """The generated C that binds value references to the kernel's arrays."""
+    from . import model_description as md
+    from .spec import CasadiKernel
+
     variables = md.layout(spec)
     kinds = {"input": "CS_INPUT", "output": "CS_OUTPUT", "parameter": "CS_PARAMETER"}
     max_vr = max((v.vr + v.size - 1 for v in variables), default=0)
@@ -221,6 +302,8 @@ def layout_header(spec: EntitySpec) -> str:
 
 
 def _run(cmd: list[str], what: str) -> None:
+    import subprocess
+
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise BuildError(f"{what} failed:\n$ {' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
@@ -228,6 +311,8 @@ def _run(cmd: list[str], what: str) -> None:
 
 def _compile_all(jobs: list[tuple[list[str], str]]) -> None:
     """Compile in parallel, one process per core."""
+    import subprocess
+
     width = max(1, os.cpu_count() or 1)
     running: list[tuple[subprocess.Popen, list[str], str]] = []
     errors = []
@@ -244,92 +329,104 @@ def _compile_all(jobs: list[tuple[list[str], str]]) -> None:
         raise BuildError("\n".join(errors))
 
 
-def build(spec: EntitySpec, *, root: Path | None = None, force: bool = False,
-          log: Callable[[str], None] = lambda s: None) -> BuildResult:
-    """Build both FMUs of an entity unless they are up to date."""
-    root = Path(root) if root else build_root()
-    if spec.name in ("fmi2", "fmi3"):
-        raise BuildError(f"'{spec.name}' is reserved for the FMU folders; rename the entity")
-    work = root / spec.name
-    fmus = {v: root / f"fmi{v}" / f"{spec.name}.fmu" for v in (2, 3)}
-    fp = fingerprint(spec)
-    stamp = work / "fingerprint"
-    if not force and stamp.exists() and stamp.read_text() == fp and all(p.exists() for p in fmus.values()):
-        log(f"{spec.name}: up to date")
-        return BuildResult(spec.name, fmus[2], fmus[3], False)
+def generate(spec: EntitySpec, work: Path, fp: str) -> Generated:
+    """Step 1: write everything the compiler and the packager read into the (emptied) ``work`` folder.
 
-    log(f"{spec.name}: generating C")
+    ``src/``: ``model.c`` (variable table, start values, kernel binding; carries the token derived
+    from the fingerprint ``fp``), ``model_layout.h``, the runtime's C and headers, and the kernel:
+    casadi's generated ``<entity>_kernel.c/.h`` or the C kernel's own sources. ``xml/``: the FMI 2.0
+    and FMI 3.0 modelDescription.xml. Nothing is compiled here."""
+    import shutil
+
+    import casadi as ca
+
+    from . import model_description as md
+    from .spec import CasadiKernel
+
     if work.exists():
         shutil.rmtree(work)
-    src, obj = work / "src", work / "obj"
+    src, xml = work / "src", work / "xml"
     src.mkdir(parents=True)
-    obj.mkdir()
+    xml.mkdir()
     token = md.token(spec, fp)
     (src / "model.c").write_text(model_c(spec, token))
     (src / "model_layout.h").write_text(layout_header(spec))
     for name in (*RUNTIME_COMMON, *API.values(), *RUNTIME_HEADERS, "casadi_kernel.c"):
         shutil.copy2(RUNTIME / name, src / name)
-    strict_sources = ["runtime.c", "uri.c", "model.c"]
-    loose_sources: list[str] = []
+    strict = ["runtime.c", "uri.c", "model.c"]
+    loose: list[str] = []
     includes = [f"-I{src}", f"-I{fmi_headers()}"]
-    libs: list[str] = []
-    shipped_libs: list[Path] = []
+    libraries: list[Path] = []
     if isinstance(spec.kernel, CasadiKernel):
         cg = ca.CodeGenerator(f"{spec.name}_kernel.c", {"with_header": True})
         for f in _kernel_functions(spec):
             cg.add(f)
         cg.generate(str(src) + os.sep)
-        strict_sources.append("casadi_kernel.c")
-        loose_sources.append(f"{spec.name}_kernel.c")  # generated by casadi: not held to our warnings
+        strict.append("casadi_kernel.c")
+        loose.append(f"{spec.name}_kernel.c")
     else:
         for path in spec.kernel.sources:
             shutil.copy2(path, src / Path(path).name)
-            strict_sources.append(Path(path).name)
+            strict.append(Path(path).name)
         includes += [f"-I{d}" for d in spec.kernel.include_dirs]
-        for lib in spec.kernel.libraries:
-            shipped_libs.append(Path(lib))
-            libs.append(str(lib))
+        libraries += [Path(lib) for lib in spec.kernel.libraries]
+    everything = sorted(p.name for p in src.iterdir())
+    sources = {v: tuple(s for s in everything if s != API[5 - v]) for v in (2, 3)}
+    xml_files = {2: xml / "fmi2.xml", 3: xml / "fmi3.xml"}
+    xml_files[2].write_bytes(md.fmi2(spec, token, list(sources[2])))
+    xml_files[3].write_bytes(md.fmi3(spec, token))
+    return Generated(src=src, token=token, strict=tuple(strict), loose=tuple(loose), includes=tuple(includes),
+                     libraries=tuple(libraries), xml=xml_files, sources=sources)
 
-    log(f"{spec.name}: compiling")
+
+def compile_binaries(name: str, gen: Generated, obj: Path) -> dict[int, Path]:
+    """Step 2: compile every source of ``gen`` once into ``obj/`` (in parallel), then link one shared
+    library per FMI version (the common objects plus that version's API). Returns version -> binary."""
+    obj.mkdir(parents=True, exist_ok=True)
     jobs = []
     objects = []
-    for name in strict_sources + loose_sources:
-        flags = [*COMMON, *(STRICT if name in strict_sources else ("-std=c11",))]
-        o = obj / (Path(name).stem + ".o")
+    for src_name in gen.strict + gen.loose:
+        flags = [*COMMON, *(STRICT if src_name in gen.strict else LOOSE)]
+        o = obj / (Path(src_name).stem + ".o")
         objects.append(str(o))
-        jobs.append(([CC, *flags, *includes, "-c", str(src / name), "-o", str(o)], f"compiling {name}"))
-    for v, api in API.items():
+        jobs.append(([CC, *flags, *gen.includes, "-c", str(gen.src / src_name), "-o", str(o)],
+                     f"compiling {src_name}"))
+    for api in API.values():
         o = obj / (Path(api).stem + ".o")
-        jobs.append(([CC, *COMMON, *STRICT, *includes, "-c", str(src / api), "-o", str(o)], f"compiling {api}"))
+        jobs.append(([CC, *COMMON, *STRICT, *gen.includes, "-c", str(gen.src / api), "-o", str(o)],
+                     f"compiling {api}"))
     _compile_all(jobs)
-
-    sources = sorted(p.name for p in src.iterdir())
+    binaries = {}
     for v in (2, 3):
-        binary = obj / f"fmi{v}" / f"{spec.name}.so"
-        binary.parent.mkdir()
-        link = [CC, "-shared", "-fvisibility=hidden", "-o", str(binary), *objects, str(obj / (Path(API[v]).stem + ".o"))]
-        if libs:  # shipped next to the binary
-            link += ["-Wl,-rpath,$ORIGIN", *libs]
+        binary = obj / f"fmi{v}" / f"{name}.so"
+        binary.parent.mkdir(exist_ok=True)
+        link = [CC, "-shared", "-fvisibility=hidden", "-o", str(binary), *objects,
+                str(obj / (Path(API[v]).stem + ".o"))]
+        if gen.libraries:  # shipped next to the binary
+            link += ["-Wl,-rpath,$ORIGIN", *(str(lib) for lib in gen.libraries)]
         link.append("-lm")
-        _run(link, f"linking the FMI {v}.0 binary of {spec.name}")
-        xml = md.fmi2(spec, token, [s for s in sources if s != API[3]]) if v == 2 else md.fmi3(spec, token)
-        version_sources = [s for s in sources if s != API[5 - v]]
-        _package(spec, v, fmus[v], xml, binary, shipped_libs, src, version_sources)
-    stamp.write_text(fp)
-    log(f"{spec.name}: wrote {fmus[2]} and {fmus[3]}")
-    return BuildResult(spec.name, fmus[2], fmus[3], True)
+        _run(link, f"linking the FMI {v}.0 binary of {name}")
+        binaries[v] = binary
+    return binaries
 
 
-def _package(spec: EntitySpec, version: int, target: Path, xml: bytes, binary: Path, libs: list[Path],
-             src: Path, sources: list[str]) -> None:
+def package(spec: EntitySpec, version: int, target: Path, gen: Generated, binary: Path) -> None:
+    """Step 3: zip one FMU: modelDescription.xml, the binary and its shipped libraries, sources/ (the
+    C and the FMI headers, buildDescription.xml) and resources/. Entries are sorted and carry fixed
+    timestamps and permissions; the archive is written beside ``target`` and renamed over it."""
+    import zipfile
+
+    from . import model_description as md
+
     target.parent.mkdir(parents=True, exist_ok=True)
-    entries: dict[str, bytes] = {"modelDescription.xml": xml}
+    sources = list(gen.sources[version])
+    entries: dict[str, bytes] = {"modelDescription.xml": gen.xml[version].read_bytes()}
     bin_dir = f"binaries/{PLATFORM[version]}/"
     entries[bin_dir + f"{spec.name}.so"] = binary.read_bytes()
-    for lib in libs:
+    for lib in gen.libraries:
         entries[bin_dir + lib.name] = lib.read_bytes()
     for name in sources:
-        entries["sources/" + name] = (src / name).read_bytes()
+        entries["sources/" + name] = (gen.src / name).read_bytes()
     for name in FMI_HEADERS[version]:
         entries["sources/" + name] = (fmi_headers() / name).read_bytes()
     entries["sources/buildDescription.xml"] = md.build_description(spec, sources)
@@ -349,3 +446,31 @@ def _package(spec: EntitySpec, version: int, target: Path, xml: bytes, binary: P
             info.external_attr = 0o644 << 16
             zf.writestr(info, entries[name])
     tmp.replace(target)
+
+
+def build(spec: EntitySpec, *, root: Path | None = None, force: bool = False,
+          log: Callable[[str], None] = lambda s: None) -> BuildResult:
+    """Build both FMUs of an entity unless they are up to date (same :func:`fingerprint` as the last
+    build, both FMUs present): :func:`generate`, :func:`compile_binaries`, :func:`package`.
+
+    The fingerprint is written last, so an interrupted build is redone."""
+    root = Path(root) if root else build_root()
+    if spec.name in ("fmi2", "fmi3"):
+        raise BuildError(f"'{spec.name}' is reserved for the FMU folders; rename the entity")
+    work = root / spec.name
+    fmus = fmu_paths(spec.name, root)
+    fp = fingerprint(spec)
+    done = work / "fingerprint"
+    if not force and done.exists() and done.read_text() == fp and all(p.exists() for p in fmus.values()):
+        log(f"{spec.name}: up to date")
+        return BuildResult(spec.name, fmus[2], fmus[3], False)
+
+    log(f"{spec.name}: generating C")
+    gen = generate(spec, work, fp)
+    log(f"{spec.name}: compiling")
+    binaries = compile_binaries(spec.name, gen, work / "obj")
+    for v in (2, 3):
+        package(spec, v, fmus[v], gen, binaries[v])
+    done.write_text(fp)
+    log(f"{spec.name}: wrote {fmus[2]} and {fmus[3]}")
+    return BuildResult(spec.name, fmus[2], fmus[3], True)

@@ -11,18 +11,20 @@ from pathlib import Path
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from ..fmus import entities
-    from ..fmus.build import BuildError, build
+    """Each entity's stamp is checked first (fmus/stamp.py): a no-op build imports neither the
+    registry nor casadi and calls no factory."""
+    from ..fmus.build import BuildError
+    from ..fmus.stamp import build_entity, entity_names
 
-    names = args.names or sorted(entities.ENTITIES)
-    unknown = [n for n in names if n not in entities.ENTITIES]
+    known = entity_names(args.out)
+    names = args.names or known
+    unknown = [n for n in names if n not in known]
     if unknown:
-        print(f"cosot build: unknown entity {', '.join(unknown)} (known: {', '.join(sorted(entities.ENTITIES))})",
-              file=sys.stderr)
+        print(f"cosot build: unknown entity {', '.join(unknown)} (known: {', '.join(known)})", file=sys.stderr)
         return 2
     for name in names:
         try:
-            result = build(entities.spec(name), root=args.out, force=args.force, log=print)
+            result = build_entity(name, root=args.out, force=args.force, log=print)
         except BuildError as exc:
             print(f"cosot build: {exc}", file=sys.stderr)
             return 1
@@ -56,13 +58,13 @@ def _parse_value(text: str):
 
 
 def _build_entities(system) -> None:
-    """Components named after cosot entities are (re)built first; a no-op when up to date."""
+    """Components named after cosot entities are (re)built first; by their stamps, a no-op when up to date."""
     from ..fmus import entities
-    from ..fmus.build import build
+    from ..fmus.stamp import build_entity
 
     for comp in system.components:
         if comp.fmu in entities.ENTITIES and not comp.fmu.endswith(".fmu"):
-            build(entities.spec(comp.fmu), log=lambda s: None)
+            build_entity(comp.fmu)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
