@@ -19,7 +19,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from .fmu import Slave, read_ports
+from .fmu import open_slave, read_ports
 
 
 @dataclass
@@ -30,23 +30,25 @@ class Finding:
 
 
 class Instance:
-    """One co-simulation instance of an FMI 2.0 or 3.0 FMU, with its log captured.
+    """One co-simulation instance of an FMI 2.0 or 3.0 FMU (the master's Slave), with its log captured.
 
     Values are read and written by port name (a port ``p`` of size n is the
-    scalars ``p[1]``..``p[n]`` in FMI 2.0, one array in FMI 3.0); ``raw`` is
-    FMPy's FMU2Slave/FMU3Slave for everything else.
+    scalars ``p[1]``..``p[n]`` in FMI 2.0, one array in FMI 3.0) through
+    FMPy, which raises on an error status; ``raw`` is FMPy's
+    FMU2Slave/FMU3Slave for everything else.
     """
 
     def __init__(self, fmu: str | Path, unzipdir: str | Path | None = None, name: str = "instance",
                  logging_on: bool = False):
         self.fmu = Path(fmu)
         self.md = read_model_description(str(self.fmu))
-        self.version = int(self.md.fmiVersion[0])
         self._own_dir = unzipdir is None
         self.unzipdir = str(unzipdir) if unzipdir else extract(str(self.fmu))
-        self.slave = Slave(name, self.fmu, self.unzipdir, self.md)
+        self.slave = open_slave(name, self.fmu, self.unzipdir, self.md)
+        self.version = self.slave.version
         self.log = self.slave.log
-        self.ports = {p.name: (p.vrs, p.size) for p in read_ports(self.md).values()}
+        self.port_info = read_ports(self.md)
+        self.ports = {p.name: (p.vrs, p.size) for p in self.port_info.values()}
         self.slave.instantiate(logging_on)
         self.raw = self.slave.fmu
         self.time = 0.0
@@ -57,53 +59,38 @@ class Instance:
         return errors[-1] if errors else ""
 
     def initialize(self, start: float = 0.0, stop: float | None = None, values: dict | None = None) -> None:
-        if self.version == 2:
-            self.raw.setupExperiment(startTime=start, stopTime=stop)
         for name, value in (values or {}).items():
             self.set(name, value)
-        if self.version == 2:
-            self.raw.enterInitializationMode()
-        else:
-            self.raw.enterInitializationMode(startTime=start, stopTime=stop)
-        self.raw.exitInitializationMode()
+        self.slave.setup(start, stop)
+        self.slave.exit_initialization()
         self.time = start
 
     def step(self, h: float) -> None:
         self.raw.doStep(currentCommunicationPoint=self.time, communicationStepSize=h)
         self.time += h
 
-    def _refs(self, name: str) -> tuple[list[int], int]:
-        vrs, size = self.ports[name]
-        return vrs, size
-
     def get(self, name: str) -> np.ndarray:
-        vrs, size = self._refs(name)
-        if self.version == 2:
-            return np.array(self.raw.getReal(vrs))
-        return np.array(self.raw.getFloat64(vrs, nValues=size))
+        vrs, size = self.ports[name]
+        return np.array(self.slave.read(vrs, size))
 
     def set(self, name: str, value) -> None:
-        vrs, size = self._refs(name)
-        values = np.broadcast_to(np.asarray(value, dtype=float), (size,)).tolist()
-        if self.version == 2:
-            self.raw.setReal(vrs, values)
-        else:
-            self.raw.setFloat64(vrs, values)
+        vrs, size = self.ports[name]
+        self.slave.write(vrs, np.broadcast_to(np.asarray(value, dtype=float), (size,)).tolist())
 
     def get_state(self):
-        return self.raw.getFMUState() if self.version == 3 else self.raw.getFMUstate()
+        return self.slave.get_state()
 
     def set_state(self, state) -> None:
-        self.raw.setFMUState(state) if self.version == 3 else self.raw.setFMUstate(state)
+        self.slave.set_state(state)
 
     def free_state(self, state) -> None:
-        self.raw.freeFMUState(state) if self.version == 3 else self.raw.freeFMUstate(state)
+        self.slave.free_state(state)
 
     def serialize(self, state) -> bytes:
-        return bytes(self.raw.serializeFMUState(state) if self.version == 3 else self.raw.serializeFMUstate(state))
+        return self.slave.serialize_state(state)
 
     def deserialize(self, data: bytes):
-        return self.raw.deserializeFMUState(data) if self.version == 3 else self.raw.deSerializeFMUstate(data)
+        return self.slave.deserialize_state(data)
 
     def free(self) -> None:
         if self.raw is not None:
@@ -114,13 +101,9 @@ class Instance:
 
 
 def _outputs_and_inputs(inst: Instance):
-    outs = sorted({_base(v.name) for v in inst.md.modelVariables if v.causality == "output"})
-    ins = sorted({_base(v.name) for v in inst.md.modelVariables if v.causality == "input"})
+    outs = sorted(p.name for p in inst.port_info.values() if p.causality == "output")
+    ins = sorted(p.name for p in inst.port_info.values() if p.causality == "input")
     return outs, ins
-
-
-def _base(name: str) -> str:
-    return name[: name.index("[")] if name.endswith("]") and "[" in name else name
 
 
 def check_fmu(path: str | Path, steps: int = 20) -> list[Finding]:

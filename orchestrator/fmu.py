@@ -13,6 +13,7 @@ import ctypes
 import math
 import re
 import zipfile
+from abc import ABC, abstractmethod
 from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_void_p
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -93,86 +94,56 @@ def _starts(start, size: int) -> list[float | None]:
     return values if len(values) == size else [values[0] if values else None] * size
 
 
-class Slave:
-    """A running co-simulation instance with preallocated buffers.
+class Slave(ABC):
+    """A running co-simulation instance: the life cycle through FMPy, values through the binary.
 
-    ``in_vrs``/``out_vrs`` are the value references moved every step; the
-    master points ``in_values``/``out_values`` at its own numpy buffers.
+    FMPy's FMU2Slave/FMU3Slave (``fmu``) do the life cycle with their status
+    checks; ``set``/``get``/``step`` are ctypes prototypes of the binary's
+    SetReal/GetReal/DoStep (SetFloat64/GetFloat64/DoStep), called on raw
+    addresses so the step loop allocates nothing. Make one with
+    :func:`open_slave`.
     """
+
+    version: int  # 2 or 3
+    _PROTOTYPES: tuple  # (name, argument types) of the binary's set, get and step
 
     def __init__(self, name: str, path: Path, unzipdir: str, md):
         self.name = name
         self.path = path
         self.md = md
-        self.version = int(md.fmiVersion[0])
         self.log: list[tuple[int, str]] = []
-        ident = md.coSimulation.modelIdentifier
-        if self.version == 2:
-            from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                                   fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
-            from fmpy.logging import addLoggerProxy
-
-            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=ident, instanceName=name)
-            cb = fmi2CallbackFunctions()
-            cb.logger = fmi2CallbackLoggerTYPE(self._log2)
-            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            addLoggerProxy(byref(cb))
-            self._callbacks = cb
-        else:
-            from fmpy.fmi3 import FMU3Slave
-
-            self.fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=ident, instanceName=name)
-        self._bind_fast_path()
+        self.fmu = self._open(unzipdir)
+        self.set, self.get, self.step = (self._bind(fname, argtypes) for fname, argtypes in self._PROTOTYPES)
+        self.component: int | None = None
         self.instantiated = False
 
-    # -- logging
-    def _log2(self, env, instance_name, status, category, message):
-        self.log.append((status, message.decode(errors="replace")))
+    def _bind(self, fname: str, argtypes: tuple):
+        """The binary's function ``fname`` as a plain ctypes prototype returning the FMI status."""
+        address = ctypes.cast(getattr(self.fmu.dll, fname), c_void_p).value
+        return ctypes.CFUNCTYPE(c_int, *argtypes)(address)
 
-    def _log3(self, env, status, category, message):
+    @abstractmethod
+    def _open(self, unzipdir: str):
+        """FMPy's slave object for this FMU."""
+
+    def _logged(self, status, message) -> None:
         self.log.append((status, message.decode(errors="replace")))
 
     def last_messages(self, n: int = 5) -> str:
         return " | ".join(m for _, m in self.log[-n:])
 
-    # -- the fast path
-    def _bind_fast_path(self) -> None:
-        dll = self.fmu.dll
-
-        def proto(fname, restype, *argtypes):
-            address = ctypes.cast(getattr(dll, fname), c_void_p).value
-            return ctypes.CFUNCTYPE(restype, *argtypes)(address)
-
-        if self.version == 2:
-            self._set = proto("fmi2SetReal", c_int, c_void_p, c_void_p, c_size_t, c_void_p)
-            self._get = proto("fmi2GetReal", c_int, c_void_p, c_void_p, c_size_t, c_void_p)
-            self._step = proto("fmi2DoStep", c_int, c_void_p, c_double, c_double, c_int)
-        else:
-            self._set = proto("fmi3SetFloat64", c_int, c_void_p, c_void_p, c_size_t, c_void_p, c_size_t)
-            self._get = proto("fmi3GetFloat64", c_int, c_void_p, c_void_p, c_size_t, c_void_p, c_size_t)
-            self._step = proto("fmi3DoStep", c_int, c_void_p, c_double, c_double, c_bool, c_void_p, c_void_p,
-                               c_void_p, c_void_p)
-            self._flags = (c_bool * 3)()
-            self._last = c_double()
-            self._flag_ptrs = [ctypes.addressof(self._flags) + i * ctypes.sizeof(c_bool) for i in range(3)]
-            self._last_ptr = ctypes.addressof(self._last)
-
     # -- life cycle (through FMPy, which checks every status)
+    @abstractmethod
+    def _instantiate(self, logging_on: bool) -> None: ...
+
     def instantiate(self, logging_on: bool = False) -> None:
-        if self.version == 2:
-            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
-        else:
-            self.fmu.instantiate(loggingOn=logging_on, logMessage=self._log3)
+        self._instantiate(logging_on)
         self.component = self.fmu.component
         self.instantiated = True
 
-    def setup(self, start: float, stop: float) -> None:
-        if self.version == 2:
-            self.fmu.setupExperiment(startTime=start, stopTime=stop)
-            self.fmu.enterInitializationMode()
-        else:
-            self.fmu.enterInitializationMode(startTime=start, stopTime=stop)
+    @abstractmethod
+    def setup(self, start: float, stop: float | None) -> None:
+        """Set up the experiment and enter initialization mode."""
 
     def exit_initialization(self) -> None:
         self.fmu.exitInitializationMode()
@@ -189,49 +160,196 @@ class Slave:
         finally:
             self.instantiated = False
 
-    # -- values
+    # -- values on raw addresses (an FMI status back, nothing raised)
+    @abstractmethod
+    def value_args(self, vrs: int, n_vrs: int, values: int, n_values: int) -> tuple:
+        """The arguments of ``set``/``get`` for ``n_vrs`` value references and ``n_values`` values."""
+
+    step_tail: tuple  # the arguments of ``step`` after (component, t, h)
+
     def set_values(self, vrs: np.ndarray, values: np.ndarray) -> int:
         """vrs: uint32 array; values: float64 array (FMI 3.0: the values of all elements)."""
-        if self.version == 2:
-            return self._set(self.component, vrs.ctypes.data, len(vrs), values.ctypes.data)
-        return self._set(self.component, vrs.ctypes.data, len(vrs), values.ctypes.data, len(values))
+        return self.set(*self.value_args(vrs.ctypes.data, len(vrs), values.ctypes.data, len(values)))
 
     def get_values(self, vrs: np.ndarray, values: np.ndarray) -> int:
-        if self.version == 2:
-            return self._get(self.component, vrs.ctypes.data, len(vrs), values.ctypes.data)
-        return self._get(self.component, vrs.ctypes.data, len(vrs), values.ctypes.data, len(values))
-
-    def fast_calls(self, in_vrs: np.ndarray, ubuf: np.ndarray, out_vrs: np.ndarray, out_address: int,
-                   n_out: int):
-        """(set, set_args, step, step_tail, get, get_args): the hot loop calls
-        ``set(*set_args)``, ``step(component, t, h, *step_tail)``, ``get(*get_args)`` on raw addresses,
-        so no ctypes or numpy object is made per call."""
-        c = self.component
-        if self.version == 2:
-            set_args = (c, in_vrs.ctypes.data, len(in_vrs), ubuf.ctypes.data)
-            get_args = (c, out_vrs.ctypes.data, len(out_vrs), out_address)
-            tail = (1,)
-        else:
-            set_args = (c, in_vrs.ctypes.data, len(in_vrs), ubuf.ctypes.data, len(ubuf))
-            get_args = (c, out_vrs.ctypes.data, len(out_vrs), out_address, n_out)
-            p = self._flag_ptrs
-            tail = (True, p[0], p[1], p[2], self._last_ptr)
-        return self._set, set_args, self._step, tail, self._get, get_args
+        return self.get(*self.value_args(vrs.ctypes.data, len(vrs), values.ctypes.data, len(values)))
 
     def do_step(self, t: float, h: float) -> int:
-        if self.version == 2:
-            return self._step(self.component, t, h, 1)
-        p = self._flag_ptrs
-        return self._step(self.component, t, h, True, p[0], p[1], p[2], self._last_ptr)
+        return self.step(self.component, t, h, *self.step_tail)
+
+    @abstractmethod
+    def set_elements(self, port: Port, elements: list[int], values: list[float]) -> int:
+        """Set the 0-based ``elements`` of ``port`` to ``values``; the FMI status."""
+
+    # -- values through FMPy (raising on an error status)
+    @abstractmethod
+    def read(self, vrs: list[int], size: int) -> list[float]:
+        """The ``size`` values of the variables ``vrs``."""
+
+    @abstractmethod
+    def write(self, vrs: list[int], values: list[float]) -> None: ...
+
+    # -- FMU state
+    @abstractmethod
+    def get_state(self): ...
+
+    @abstractmethod
+    def set_state(self, state) -> None: ...
+
+    @abstractmethod
+    def free_state(self, state) -> None: ...
+
+    @abstractmethod
+    def serialize_state(self, state) -> bytes: ...
+
+    @abstractmethod
+    def deserialize_state(self, data: bytes): ...
+
+
+class Fmi2Slave(Slave):
+    """FMI 2.0: one value reference per scalar."""
+
+    version = 2
+    _PROTOTYPES = (("fmi2SetReal", (c_void_p, c_void_p, c_size_t, c_void_p)),
+                   ("fmi2GetReal", (c_void_p, c_void_p, c_size_t, c_void_p)),
+                   ("fmi2DoStep", (c_void_p, c_double, c_double, c_int)))
+    step_tail = (1,)  # noSetFMUStatePriorToCurrentPoint
+
+    def _open(self, unzipdir: str):
+        from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+        from fmpy.logging import addLoggerProxy
+
+        md = self.md
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName=self.name)
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message: self._logged(status, message))
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(cb))
+        self._callbacks = cb
+        return fmu
+
+    def _instantiate(self, logging_on: bool) -> None:
+        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+
+    def setup(self, start: float, stop: float | None) -> None:
+        self.fmu.setupExperiment(startTime=start, stopTime=stop)
+        self.fmu.enterInitializationMode()
+
+    def value_args(self, vrs: int, n_vrs: int, values: int, n_values: int) -> tuple:
+        return self.component, vrs, n_vrs, values
+
+    def set_elements(self, port: Port, elements: list[int], values: list[float]) -> int:
+        return self.set_values(np.array([port.vrs[k] for k in elements], dtype=np.uint32), np.array(values))
+
+    def read(self, vrs: list[int], size: int) -> list[float]:
+        return self.fmu.getReal(vrs)
+
+    def write(self, vrs: list[int], values: list[float]) -> None:
+        self.fmu.setReal(vrs, values)
 
     def get_state(self):
-        return self.fmu.getFMUState() if self.version == 3 else self.fmu.getFMUstate()
+        return self.fmu.getFMUstate()
 
     def set_state(self, state) -> None:
-        self.fmu.setFMUState(state) if self.version == 3 else self.fmu.setFMUstate(state)
+        self.fmu.setFMUstate(state)
 
     def free_state(self, state) -> None:
-        self.fmu.freeFMUState(state) if self.version == 3 else self.fmu.freeFMUstate(state)
+        self.fmu.freeFMUstate(state)
+
+    def serialize_state(self, state) -> bytes:
+        return bytes(self.fmu.serializeFMUstate(state))
+
+    def deserialize_state(self, data: bytes):
+        return self.fmu.deSerializeFMUstate(data)
+
+
+class Fmi3Slave(Slave):
+    """FMI 3.0: one value reference per variable, an array set and read whole."""
+
+    version = 3
+    _PROTOTYPES = (("fmi3SetFloat64", (c_void_p, c_void_p, c_size_t, c_void_p, c_size_t)),
+                   ("fmi3GetFloat64", (c_void_p, c_void_p, c_size_t, c_void_p, c_size_t)),
+                   ("fmi3DoStep", (c_void_p, c_double, c_double, c_bool, c_void_p, c_void_p, c_void_p, c_void_p)))
+
+    def __init__(self, name: str, path: Path, unzipdir: str, md):
+        super().__init__(name, path, unzipdir, md)
+        # DoStep's out-arguments: eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime
+        self._flags = (c_bool * 3)()
+        self._last = c_double()
+        flags = [ctypes.addressof(self._flags) + i * ctypes.sizeof(c_bool) for i in range(3)]
+        self.step_tail = (True, *flags, ctypes.addressof(self._last))  # noSetFMUStatePriorToCurrentPoint first
+        self._readable = False  # GetFloat64 is allowed from initialization mode on
+        self._unread: dict[str, np.ndarray] = {}  # arrays set element-wise before that
+
+    def _open(self, unzipdir: str):
+        from fmpy.fmi3 import FMU3Slave
+
+        md = self.md
+        return FMU3Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                         instanceName=self.name)
+
+    def _instantiate(self, logging_on: bool) -> None:
+        self.fmu.instantiate(loggingOn=logging_on,
+                             logMessage=lambda env, status, category, message: self._logged(status, message))
+
+    def setup(self, start: float, stop: float | None) -> None:
+        self.fmu.enterInitializationMode(startTime=start, stopTime=stop)
+        self._readable = True
+
+    def value_args(self, vrs: int, n_vrs: int, values: int, n_values: int) -> tuple:
+        return self.component, vrs, n_vrs, values, n_values
+
+    def set_elements(self, port: Port, elements: list[int], values: list[float]) -> int:
+        """The other elements keep their values: read from the FMU, or before initialization mode (no
+        GetFloat64 then) the start values with what was set since."""
+        vrs = np.array(port.vrs, dtype=np.uint32)
+        if len(elements) == port.size:
+            buf = np.empty(port.size)
+        elif self._readable:
+            buf = np.empty(port.size)
+            status = self.get_values(vrs, buf)
+            if status > 1:
+                return status
+        else:
+            buf = self._unread.get(port.name)
+            if buf is None:
+                buf = np.array([0.0 if v is None else v for v in port.start])
+        buf[elements] = values
+        if not self._readable:
+            self._unread[port.name] = buf
+        return self.set_values(vrs, buf)
+
+    def read(self, vrs: list[int], size: int) -> list[float]:
+        return self.fmu.getFloat64(vrs, nValues=size)
+
+    def write(self, vrs: list[int], values: list[float]) -> None:
+        self.fmu.setFloat64(vrs, values)
+
+    def get_state(self):
+        return self.fmu.getFMUState()
+
+    def set_state(self, state) -> None:
+        self.fmu.setFMUState(state)
+
+    def free_state(self, state) -> None:
+        self.fmu.freeFMUState(state)
+
+    def serialize_state(self, state) -> bytes:
+        return bytes(self.fmu.serializeFMUState(state))
+
+    def deserialize_state(self, data: bytes):
+        return self.fmu.deserializeFMUState(data)
+
+
+def open_slave(name: str, path: Path, unzipdir: str, md) -> Slave:
+    """The Slave of an FMU's FMI version (from its model description)."""
+    version = md.fmiVersion[0]
+    if version not in ("2", "3"):
+        raise FMUError(f"{path}: FMI {md.fmiVersion} is not supported (FMI 2.0 and 3.0 are)")
+    return (Fmi2Slave if version == "2" else Fmi3Slave)(name, path, unzipdir, md)
 
 
 def load_model(path: Path):

@@ -164,7 +164,7 @@ def to_dot(plan: Plan) -> str:
     for link in plan.links:
         c = link.conn
         lines.append(f'  "{c.source.component}" -> "{c.target.component}" '
-                     f'[label="{str(c.source).split(".", 1)[1]} -> {str(c.target).split(".", 1)[1]}"];')
+                     f'[label="{c.source.local} -> {c.target.local}"];')
     for e in plan.system.events:
         for c in e.plug:
             lines.append(f'  "{c.source.component}" -> "{c.target.component}" [style=dashed, '

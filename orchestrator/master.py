@@ -1,29 +1,34 @@
 """The co-simulation master: a fixed macro step, Gauss-Seidel or Jacobi, multi-rate, events.
 
-Per macro step and component: one ``numpy.take`` gathers its inputs from the
-value vector V, one SetReal/SetFloat64 call sends them, DoStep, one
-GetReal/GetFloat64 call writes its outputs straight into V. Nothing is
-allocated in the loop. Events are checked after each macro step.
+Per macro step and component: one gather of its inputs from the value vector
+V, one SetReal/SetFloat64 call sends them, DoStep, one GetReal/GetFloat64 call
+writes its outputs straight into V. Nothing is allocated in the loop. The loop
+runs in C (native/stepper.c) or in Python, both over the same :class:`FastUnit`
+per component. Events are checked after each macro step.
 """
 
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from .events import compile_condition
+from .fmu import Port
 from .graph import algebraic_loops, format_cycle, gauss_seidel_order
-from .plan import Link, Plan, Unit, _indices, _value_offset, parameter_values, recorded, remove_dirs
-from .native import Unit as NativeUnit
-from .native import load_stepper
+from .native import CsFailure, CsUnit, Phase, load_stepper
+from .plan import Link, Plan, Setting, Unit, make_setting, recorded, remove_dirs
 from .recorder import Recorder
-from .system import ConfigError, Connection, Event
+from .system import ConfigError, Connection, Event, ParamKey
+
+FMI_STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
 
 class SimulationError(RuntimeError):
@@ -47,10 +52,71 @@ class RunResult:
         return self.traces[name]
 
 
+@dataclass(slots=True, eq=False)
+class FastUnit:
+    """One component as both step loops see it.
+
+    The fields named like stepper.c's ``cs_unit`` fields are what the C loop
+    gets (:meth:`to_c`: arrays and functions as addresses); the Python loop
+    calls the same functions with ``set_args``/``get_args``/``step_tail``,
+    built once from those fields.
+    """
+
+    unit: Unit
+    version: int  # 2 or 3
+    rate: int  # steps every `rate` macro steps
+    h: float  # its communication step [s]
+    component: int  # the FMU instance
+    set: Callable[..., int]  # the binary's SetReal/SetFloat64, DoStep, GetReal/GetFloat64
+    step: Callable[..., int]
+    get: Callable[..., int]
+    in_vrs: np.ndarray
+    n_in_vrs: int
+    ubuf: np.ndarray  # the input buffer
+    n_in: int
+    gather: np.ndarray  # one index into V per input; plug and unplug rewrite it in place
+    out_vrs: np.ndarray
+    n_out_vrs: int
+    out: np.ndarray  # its outputs: a view of V
+    n_out: int
+    set_args: tuple
+    step_tail: tuple  # the arguments of step after (component, t, h)
+    get_args: tuple
+    copy: tuple | None = None  # (ubuf, first source in V, bytes) when gather is one contiguous run of V
+    wall: float = 0.0  # the Python loop's time in set + doStep + get [s]
+
+    @classmethod
+    def of(cls, unit: Unit, macro_step: float, V: np.ndarray) -> "FastUnit":
+        slave = unit.slave
+        out = V[unit.out_offset: unit.out_offset + unit.n_out]
+        return cls(unit=unit, version=slave.version, rate=unit.rate, h=macro_step * unit.rate,
+                   component=slave.component, set=slave.set, step=slave.step, get=slave.get,
+                   in_vrs=unit.in_vrs, n_in_vrs=len(unit.in_vrs), ubuf=unit.ubuf, n_in=unit.n_in,
+                   gather=unit.gather, out_vrs=unit.out_vrs, n_out_vrs=len(unit.out_vrs), out=out, n_out=unit.n_out,
+                   set_args=slave.value_args(unit.in_vrs.ctypes.data, len(unit.in_vrs), unit.ubuf.ctypes.data,
+                                             unit.n_in),
+                   step_tail=slave.step_tail,
+                   get_args=slave.value_args(unit.out_vrs.ctypes.data, len(unit.out_vrs), out.ctypes.data,
+                                             unit.n_out))
+
+    def to_c(self) -> CsUnit:
+        """The cs_unit of this component: the fields of the same names, arrays and functions as addresses."""
+        c = CsUnit()
+        for name, _ in CsUnit._fields_:
+            value = getattr(self, name)
+            if isinstance(value, np.ndarray):
+                value = value.ctypes.data
+            elif name in ("set", "step", "get"):
+                value = ctypes.cast(value, ctypes.c_void_p).value
+            setattr(c, name, value)
+        return c
+
+
 class _CompiledEvent:
-    def __init__(self, event: Event, condition):
+    def __init__(self, event: Event, condition, sets: list[tuple[Unit, Setting]]):
         self.event = event
         self.condition = condition
+        self.sets = sets  # event.set, resolved
         self.previous = False
         self.fired: list[float] = []
 
@@ -78,6 +144,13 @@ class Master:
         self._zeros = np.zeros(n_out)
         self.plugged: dict[tuple[str, str], Link] = {(str(l.conn.source), str(l.conn.target)): l for l in plan.links}
         self.iterations = 0
+        self._stepper = load_stepper()  # None: the Python loop
+        # the fast path, made by _prepare_fast_path once the FMUs are initialized
+        self._fast: list[FastUnit] = []  # in self.order
+        self._fast_of: dict[int, FastUnit] = {}  # by index into plan.units
+        self._cs_units = None  # the C loop's array of CsUnit, in self.order
+        self._cs_failure = CsFailure()
+        self._cs_step: Callable[[int, float], int] | None = None  # cs_macro_step(n, t) on _cs_units
 
     # ------------------------------------------------------------------ events
 
@@ -94,7 +167,7 @@ class Master:
                     element = 1
                 if not 1 <= element <= p.size:
                     raise ConfigError(None, f"'{comp}.{port}[{element}]' is out of range (size {p.size})")
-                return unit.out_offset + _value_offset(unit.out_ports, p) + element - 1
+                return unit.out_position(p) + element - 1
         raise ConfigError(None, f"'{comp}' has no output '{port}' (conditions read outputs)")
 
     def _compile_event(self, event: Event) -> _CompiledEvent:
@@ -105,21 +178,20 @@ class Master:
                 raise ConfigError(event.origin, exc.message) from None
 
         condition = compile_condition(event.when, event.origin, lookup)
-        for key in event.set:
-            self._resolve_set(key, event)
-        return _CompiledEvent(event, condition)
+        sets = [self._resolve_set(key, value, event) for key, value in event.set.items()]
+        return _CompiledEvent(event, condition, sets)
 
-    def _resolve_set(self, key: str, event: Event):
-        comp, _, var = key.partition(".")
+    def _resolve_set(self, text: str, value, event: Event) -> tuple[Unit, Setting]:
+        comp, _, var = text.partition(".")
         try:
             unit = self.plan.unit(comp)
         except KeyError:
-            raise ConfigError(event.origin, f"set: unknown component '{comp}' in '{key}'") from None
-        name = var.split("[")[0]
-        port = unit.ports.get(name)
+            raise ConfigError(event.origin, f"set: unknown component '{comp}' in '{text}'") from None
+        key = ParamKey.parse(var)
+        port = unit.ports.get(key.name)
         if port is None or port.causality not in ("input", "parameter"):
-            raise ConfigError(event.origin, f"set: '{comp}' has no input or parameter '{name}'")
-        return unit, port, var
+            raise ConfigError(event.origin, f"set: '{comp}' has no input or parameter '{key.name}'")
+        return unit, make_setting(port, key, value, event.origin, text)
 
     def _fire(self, ev: _CompiledEvent, t: float) -> None:
         e = ev.event
@@ -127,9 +199,8 @@ class Master:
             self._unplug(conn)
         for conn in e.plug:
             self._plug(conn)
-        for key, value in e.set.items():
-            unit, port, var = self._resolve_set(key, e)
-            self._set_variable(unit, port, var, value, e.origin)
+        for unit, setting in ev.sets:
+            self._set_variable(unit, setting)
         ev.fired.append(t)
 
     def _unplug(self, conn: Connection) -> None:
@@ -148,44 +219,27 @@ class Master:
         key = (str(conn.source), str(conn.target))
         if key in self.plugged:
             return
-        plan = self.plan
-        su, du = plan.unit(conn.source.component), plan.unit(conn.target.component)
-        sp, dp = su.ports[conn.source.port], du.ports[conn.target.port]
-        src = np.array([su.out_offset + _value_offset(su.out_ports, sp) + k for k in _indices(conn.source, sp)],
-                       dtype=np.intp)
-        dst = np.array([du.in_offset[dp.name] + k for k in _indices(conn.target, dp)], dtype=np.intp)
-        di = plan.units.index(du)
+        link = self.plan.link(conn)
         for other in self.plugged.values():
-            if other.dst_unit == di and np.intersect1d(other.dst_pos, dst).size:
+            if other.dst_unit == link.dst_unit and np.intersect1d(other.dst_pos, link.dst_pos).size:
                 raise SimulationError(f"{conn.origin}: plug '{conn}': '{conn.target}' is already fed by "
                                       f"'{other.conn}'; unplug it in the same event")
-        link = Link(conn, plan.units.index(su), di, src, dst, sp.name, dp.name)
         self.plugged[key] = link
-        du.gather[dst] = src
-        self._refresh_gather(di)
+        self.plan.units[link.dst_unit].gather[link.dst_pos] = link.src
+        self._refresh_gather(link.dst_unit)
 
-    def _set_variable(self, unit: Unit, port, var: str, value, origin) -> None:
-        values = parameter_values(port, var, value, origin)
-        elements = range(port.size) if "[" not in var else [int(var.split("[")[1].rstrip("]")) - 1]
+    def _set_variable(self, unit: Unit, setting: Setting) -> None:
+        port = setting.port
         if port.name in unit.in_offset:  # a pluggable input: its constant slots
             i = self.plan.units.index(unit)
-            for k, v in zip(elements, values):
+            for k, v in zip(setting.elements, setting.values):
                 self.V[self.plan.const_offset[(i, unit.in_offset[port.name] + k)]] = v
             return
-        self._send(unit, port, list(elements), values)
+        self._send(unit, port, setting.elements, setting.values)
 
-    def _send(self, unit: Unit, port, elements: list[int], values: list[float]) -> None:
+    def _send(self, unit: Unit, port: Port, elements: list[int], values: list[float]) -> None:
         slave = unit.slave
-        if slave.version == 2:
-            vrs = np.array([port.vrs[k] for k in elements], dtype=np.uint32)
-            buf = np.array(values)
-        else:  # an FMI 3.0 array is set whole
-            vrs = np.array(port.vrs, dtype=np.uint32)
-            buf = np.empty(port.size)
-            if len(elements) < port.size:
-                slave.get_values(vrs, buf)
-            buf[elements] = values
-        status = slave.set_values(vrs, buf)
+        status = slave.set_elements(port, elements, values)
         if status > 1:
             raise SimulationError(f"setting '{unit.name}.{port.name}' failed: {slave.last_messages()}",
                                   unit.name, None, slave.last_messages())
@@ -197,13 +251,8 @@ class Master:
         for unit in self.plan.units:
             unit.slave.instantiate()
         for unit in self.plan.units:
-            for key, value in unit.comp.parameters.items():
-                port = unit.ports[key.split("[")[0]]
-                if port.name in unit.in_offset:
-                    self._set_variable(unit, port, key, value, unit.comp.origin)
-                else:
-                    elements = range(port.size) if "[" not in key else [int(key.split("[")[1].rstrip("]")) - 1]
-                    self._send(unit, port, list(elements), parameter_values(port, key, value, unit.comp.origin))
+            for setting in unit.settings:  # comp.parameters, parsed at load
+                self._set_variable(unit, setting)
             unit.slave.setup(system.start_time, system.stop_time)
         # exchange values in initialization mode so that outputs that read inputs start consistent
         for _ in range(2):
@@ -221,104 +270,88 @@ class Master:
         if unit.n_in == 0:
             return
         np.take(self.V, unit.gather, out=unit.ubuf)
-        if unit.slave.set_values(unit.in_vrs, unit.ubuf) > 1:
-            raise self._failure(unit, t, "setting its inputs")
+        status = unit.slave.set_values(unit.in_vrs, unit.ubuf)
+        if status > 1:
+            raise self._failure(unit, t, Phase.SET, status)
 
     def _read_outputs(self, unit: Unit, t: float) -> None:
         if unit.n_out == 0:
             return
         out = self.V[unit.out_offset: unit.out_offset + unit.n_out]
-        if unit.slave.get_values(unit.out_vrs, out) > 1:
-            raise self._failure(unit, t, "reading its outputs")
+        status = unit.slave.get_values(unit.out_vrs, out)
+        if status > 1:
+            raise self._failure(unit, t, Phase.GET, status)
 
-    def _failure(self, unit: Unit, t: float, what: str) -> SimulationError:
+    def _failure(self, unit: Unit, t: float, phase: Phase, status: int) -> SimulationError:
         log = unit.slave.last_messages()
-        return SimulationError(f"component '{unit.name}' failed {what} at t = {t:.6g} s" +
+        name = FMI_STATUS[status] if 0 <= status < len(FMI_STATUS) else str(status)
+        return SimulationError(f"component '{unit.name}' failed {phase.doing} (status {name}) at t = {t:.6g} s" +
                                (f": {log}" if log else ""), unit.name, t, log)
 
     def _prepare_fast_path(self) -> None:
-        """One tuple per component with everything the step loop needs, as raw addresses."""
-        V = self.V
-        self._fast = []
+        """One FastUnit per component, in order, and the C loop's copy of them."""
+        self._fast = [FastUnit.of(self.plan.units[i], self.h, self.V) for i in self.order]
+        self._fast_of = dict(zip(self.order, self._fast))
         for i in self.order:
-            unit = self.plan.units[i]
-            out_address = V.ctypes.data + 8 * unit.out_offset
-            calls = unit.slave.fast_calls(unit.in_vrs, unit.ubuf, unit.out_vrs, out_address, unit.n_out)
-            self._fast.append([unit, unit.rate, self.h * unit.rate, unit.slave.component, None, *calls])
             self._refresh_gather(i)
-
-        self._native = None
-        lib = load_stepper()
-        if lib is not None:
-            units = (NativeUnit * len(self._fast))()
-            for k, entry in enumerate(self._fast):
-                unit, rate, h = entry[0], entry[1], entry[2]
-                set_, set_args, step, _, get, get_args = entry[5:]
-                units[k] = NativeUnit(
-                    version=unit.slave.version, rate=rate, h=h, component=unit.slave.component,
-                    set=ctypes.cast(set_, ctypes.c_void_p).value, step=ctypes.cast(step, ctypes.c_void_p).value,
-                    get=ctypes.cast(get, ctypes.c_void_p).value,
-                    in_vrs=unit.in_vrs.ctypes.data, n_in_vrs=len(unit.in_vrs), ubuf=unit.ubuf.ctypes.data,
-                    n_in=unit.n_in, gather=unit.gather.ctypes.data,  # modified in place by plug/unplug
-                    out_vrs=unit.out_vrs.ctypes.data, n_out_vrs=len(unit.out_vrs), out=get_args[3],
-                    n_out=unit.n_out, wall=0.0)
-            self._native = (lib.cs_macro_step, units, len(units), self.V.ctypes.data, int(self.jacobi),
-                            ctypes.c_int(0))
+        if self._stepper is not None:
+            self._cs_units = (CsUnit * len(self._fast))(*(fu.to_c() for fu in self._fast))
+            self._cs_step = functools.partial(self._stepper.cs_macro_step, self._cs_units, len(self._cs_units),
+                                              self.V.ctypes.data, int(self.jacobi), ctypes.pointer(self._cs_failure))
 
     def _native_step(self, n: int, t: float) -> None:
-        fn, units, count, V, jacobi, status = self._native
-        rc = fn(units, count, V, n, t, jacobi, ctypes.byref(status))
-        if rc:
-            unit = self._fast[rc // 4 - 1][0]
-            raise self._failure(unit, t, ("setting its inputs", "in doStep", "reading its outputs")[rc % 4 - 1])
+        if self._cs_step(n, t):
+            f = self._cs_failure
+            raise self._failure(self._fast[f.unit].unit, t, Phase(f.phase), f.status)
 
-    def _collect_native_walls(self) -> None:
-        if self._native is not None:
-            for entry, native in zip(self._fast, self._native[1]):
-                entry[0].wall = native.wall
+    def _collect_walls(self) -> None:
+        for k, fu in enumerate(self._fast):
+            fu.unit.wall = fu.wall + (self._cs_units[k].wall if self._cs_units is not None else 0.0)
 
     def _refresh_gather(self, unit_index: int) -> None:
         """Gather by one memmove when the inputs read one contiguous run of V, else numpy.take."""
-        unit = self.plan.units[unit_index]
-        for entry in getattr(self, "_fast", ()):
-            if entry[0] is unit:
-                g = unit.gather
-                if unit.n_in == 0:
-                    entry[4] = None
-                elif np.array_equal(g, np.arange(g[0], g[0] + len(g))):
-                    entry[4] = (self.V.ctypes.data + 8 * int(g[0]), unit.ubuf.ctypes.data, 8 * len(g))
-                else:
-                    entry[4] = (unit.gather, unit.ubuf)
-
-    def _gather(self, mode) -> None:
-        if len(mode) == 3:
-            ctypes.memmove(mode[1], mode[0], mode[2])
+        fu = self._fast_of.get(unit_index)
+        if fu is None:  # before the fast path is made
+            return
+        g = fu.gather
+        if fu.n_in and np.array_equal(g, np.arange(g[0], g[0] + len(g))):
+            fu.copy = (fu.ubuf.ctypes.data, self.V.ctypes.data + 8 * int(g[0]), 8 * len(g))
         else:
-            np.take(self.V, mode[0], out=mode[1])
+            fu.copy = None
 
     def _macro_step(self, n: int, t: float) -> None:
+        """The Python loop: what cs_macro_step does, over the same FastUnits."""
         clock = time.perf_counter
-        gather = self._gather
-        if self.jacobi:  # every component reads the values of the last communication point
-            for entry in self._fast:
-                if entry[4] is not None and n % entry[1] == 0:
-                    gather(entry[4])
+        memmove, take, V = ctypes.memmove, np.take, self.V
         jacobi = self.jacobi
-        for entry in self._fast:
-            unit, rate, h, component, mode, set_, set_args, step, tail, get, get_args = entry
-            if n % rate:
+        if jacobi:  # every component reads the values of the last communication point
+            for fu in self._fast:
+                if fu.n_in and n % fu.rate == 0:
+                    if fu.copy is None:
+                        take(V, fu.gather, out=fu.ubuf)
+                    else:
+                        memmove(*fu.copy)
+        for fu in self._fast:
+            if n % fu.rate:
                 continue
             t0 = clock()
-            if mode is not None:
+            if fu.n_in:
                 if not jacobi:
-                    gather(mode)
-                if set_(*set_args) > 1:
-                    raise self._failure(unit, t, "setting its inputs")
-            if step(component, t, h, *tail) > 1:
-                raise self._failure(unit, t, "in doStep")
-            if unit.n_out and get(*get_args) > 1:
-                raise self._failure(unit, t, "reading its outputs")
-            unit.wall += clock() - t0
+                    if fu.copy is None:
+                        take(V, fu.gather, out=fu.ubuf)
+                    else:
+                        memmove(*fu.copy)
+                status = fu.set(*fu.set_args)
+                if status > 1:
+                    raise self._failure(fu.unit, t, Phase.SET, status)
+            status = fu.step(fu.component, t, fu.h, *fu.step_tail)
+            if status > 1:
+                raise self._failure(fu.unit, t, Phase.STEP, status)
+            if fu.n_out:
+                status = fu.get(*fu.get_args)
+                if status > 1:
+                    raise self._failure(fu.unit, t, Phase.GET, status)
+            fu.wall += clock() - t0
 
     def _iterated_step(self, n: int, t: float) -> None:
         """Fixed-point iteration of one macro step: roll every FMU back and redo it with the newest outputs."""
@@ -327,7 +360,7 @@ class Master:
         previous = self.V.copy()
         system = self.plan.system
         for k in range(system.max_iterations):
-            (self._native_step if self._native else self._macro_step)(n, t)
+            (self._native_step if self._cs_units is not None else self._macro_step)(n, t)
             self.iterations += 1
             change = np.max(np.abs(self.V - previous)) if self.V.size else 0.0
             if change <= system.tolerance * (1.0 + np.max(np.abs(self.V), initial=0.0)):
@@ -348,7 +381,7 @@ class Master:
         outputs = self._outputs
         k = int(np.argmin(np.isfinite(outputs)))
         name = self.plan.signal_names[k]
-        unit = self.plan.unit(name.split(".")[0])
+        unit = self.plan.unit(self.plan.signals[k].component)
         raise SimulationError(f"signal '{name}' is not finite ({outputs[k]}) at t = {t:.6g} s", unit.name, t,
                               unit.slave.last_messages())
 
@@ -369,7 +402,8 @@ class Master:
             self._initialize()
             rec.record(t, self.V)
             loop0 = time.perf_counter()
-            step = self._iterated_step if self.iterate else (self._native_step if self._native else self._macro_step)
+            step = self._iterated_step if self.iterate else \
+                (self._native_step if self._cs_units is not None else self._macro_step)
             for n in range(n_steps):
                 step(n, t)
                 t = system.start_time + (n + 1) * self.h
@@ -397,8 +431,7 @@ class Master:
                                     failing.name if failing else None, t, failing.slave.last_messages() if failing else "")
         finally:
             loop = time.perf_counter() - loop0 if loop0 is not None else 0.0
-            if getattr(self, "_native", None) is not None:
-                self._collect_native_walls()
+            self._collect_walls()
             bar.close()
             rec.close()
             for unit in plan.units:
@@ -418,7 +451,7 @@ class Master:
             "status": status,
             "master": "jacobi" if self.jacobi else "gauss-seidel",
             "order": [plan.units[i].name for i in self.order],
-            "step_loop": "c" if getattr(self, "_native", None) is not None else "python",
+            "step_loop": "c" if self._stepper is not None else "python",
             "start_time": plan.system.start_time,
             "stop_time": plan.system.stop_time,
             "step": self.h,

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .fmu import REAL_TYPES, FMUError, Port, Slave, load_model, read_ports
-from .system import Component, ConfigError, Connection, Origin, PortRef, System
+from .fmu import REAL_TYPES, FMUError, Port, Slave, load_model, open_slave, read_ports
+from .system import Component, ConfigError, Connection, Origin, ParamKey, PortRef, System
 
 
 @dataclass
@@ -29,6 +29,17 @@ class Element:
 
     port: Port
     index: int  # 0-based within the port
+
+
+@dataclass
+class Setting:
+    """A parameter or input start value resolved against its port: ``values`` for the 0-based ``elements``."""
+
+    key: ParamKey
+    port: Port
+    elements: list[int]
+    values: list[float]
+    origin: Origin
 
 
 @dataclass
@@ -48,11 +59,21 @@ class Unit:
     gather: np.ndarray = None  # indices into V, one per input-buffer position
     ubuf: np.ndarray = None
     feedthrough: dict[str, set[str]] = field(default_factory=dict)  # output port -> input ports
+    settings: list[Setting] = field(default_factory=list)  # comp.parameters, parsed, in their order
     wall: float = 0.0
 
     @property
     def name(self) -> str:
         return self.comp.name
+
+    def out_position(self, port: Port) -> int:
+        """Where the output ``port``'s first element sits in V."""
+        offset = self.out_offset
+        for p in self.out_ports:
+            if p is port:
+                return offset
+            offset += p.size
+        raise KeyError(port.name)
 
 
 @dataclass
@@ -76,6 +97,7 @@ class Plan:
     n_values: int  # size of V
     const_offset: dict[tuple[int, int], int]  # (unit, input position) -> constant slot in V
     signal_names: list[str]  # names of V's output part, "comp.port[i]"
+    signals: list[PortRef]  # the same, parsed
     unzip_dirs: list[str] = field(default_factory=list)  # removed when the run ends
 
     def unit(self, name: str) -> Unit:
@@ -83,6 +105,13 @@ class Plan:
             if u.name == name:
                 return u
         raise KeyError(name)
+
+    def link(self, conn: Connection) -> Link:
+        """A connection (checked at load) resolved to positions."""
+        index = {u.name: i for i, u in enumerate(self.units)}
+        si, di = index[conn.source.component], index[conn.target.component]
+        su, du = self.units[si], self.units[di]
+        return resolve_link(conn, su, su.ports[conn.source.port], si, du, du.ports[conn.target.port], di)
 
 
 def _suggest(word: str, choices) -> str:
@@ -92,6 +121,13 @@ def _suggest(word: str, choices) -> str:
 
 def element_names(port: Port) -> list[str]:
     return [port.name] if port.size == 1 else [f"{port.name}[{i + 1}]" for i in range(port.size)]
+
+
+def element_refs(component: str, port: Port) -> list[PortRef]:
+    """One reference per element, named like element_names."""
+    if port.size == 1:
+        return [PortRef(component, port.name)]
+    return [PortRef(component, port.name, i, i) for i in range(1, port.size + 1)]
 
 
 def resolve_fmu(comp: Component, build_root: Path, base: Path) -> Path:
@@ -130,7 +166,11 @@ def _load_units(system: System, build_root: Path, unzip_dirs: list[str]) -> list
             raise ConfigError(comp.origin, f"component '{comp.name}': fmi = {comp.fmi} but {path.name} is FMI {version}.0")
         comp.path = path
         ports = read_ports(md)
-        unit = Unit(comp=comp, slave=Slave(comp.name, path, unzipdir, md), ports=ports)
+        try:
+            slave = open_slave(comp.name, path, unzipdir, md)
+        except FMUError as exc:
+            raise ConfigError(comp.origin, f"component '{comp.name}': {exc}") from None
+        unit = Unit(comp=comp, slave=slave, ports=ports)
         unit.out_ports = [p for p in ports.values() if p.causality == "output" and p.type in REAL_TYPES]
         _feedthrough(unit, md)
         units.append(unit)
@@ -169,14 +209,23 @@ def _port(units_by_name: dict[str, Unit], ref: PortRef, origin: Origin, causalit
     return unit, port
 
 
-def _indices(ref: PortRef, port: Port) -> range:
+def element_range(ref: PortRef, port: Port) -> range:
+    """The 0-based elements of ``port`` that ``ref`` names."""
     return range(0, port.size) if ref.first is None else range(ref.first - 1, ref.last)
+
+
+def resolve_link(conn: Connection, su: Unit, sp: Port, src_unit: int, du: Unit, dp: Port, dst_unit: int) -> Link:
+    """The link of a checked connection from output ``sp`` of ``su`` to input ``dp`` of ``du``."""
+    start = su.out_position(sp)
+    src = np.array([start + k for k in element_range(conn.source, sp)], dtype=np.intp)
+    dst = np.array([du.in_offset[dp.name] + k for k in element_range(conn.target, dp)], dtype=np.intp)
+    return Link(conn, src_unit, dst_unit, src, dst, sp.name, dp.name)
 
 
 def check_connection(units_by_name, conn: Connection):
     su, sp = _port(units_by_name, conn.source, conn.origin, "output")
     du, dp = _port(units_by_name, conn.target, conn.origin, "input")
-    si, di = _indices(conn.source, sp), _indices(conn.target, dp)
+    si, di = element_range(conn.source, sp), element_range(conn.target, dp)
     if len(si) != len(di):
         raise ConfigError(conn.origin, f"size mismatch in '{conn}': {len(si)} values feed {len(di)}")
     if sp.unit and dp.unit and sp.unit != dp.unit:
@@ -238,13 +287,13 @@ def _build_plan(system: System, build_root: Path, command_parsers, unzip_dirs: l
         u.rate = int(round(ratio))
     # outputs first in V
     offset = 0
-    names: list[str] = []
+    signals: list[PortRef] = []
     for u in units:
         u.out_offset = offset
         u.n_out = sum(p.size for p in u.out_ports)
         u.out_vrs = np.array([vr for p in u.out_ports for vr in p.vrs], dtype=np.uint32)
         offset += u.n_out
-        names += [f"{u.name}.{n}" for p in u.out_ports for n in element_names(p)]
+        signals += [ref for p in u.out_ports for ref in element_refs(u.name, p)]
     # connected (or pluggable) input ports
     all_conns = list(system.connections) + [c for e in system.events for c in (*e.plug, *e.unplug)]
     checked = [check_connection(by_name, c) for c in all_conns]
@@ -272,25 +321,24 @@ def _build_plan(system: System, build_root: Path, command_parsers, unzip_dirs: l
     for conn, (su, sp, si, du, dp, di) in zip(all_conns, checked):
         if id(conn) not in plugged:
             continue
-        src = np.array([su.out_offset + _value_offset(su.out_ports, sp) + k for k in si], dtype=np.intp)
-        dst = np.array([du.in_offset[dp.name] + k for k in di], dtype=np.intp)
-        for pos in dst:
-            key = (index[id(du)], int(pos))
+        link = resolve_link(conn, su, sp, index[id(su)], du, dp, index[id(du)])
+        for pos in link.dst_pos:
+            key = (link.dst_unit, int(pos))
             if key in driven:
                 raise ConfigError(conn.origin, f"'{conn.target}' is already fed by '{driven[key]}' "
                                                f"({driven[key].origin}); an input has one source")
             driven[key] = conn
-        links.append(Link(conn, index[id(su)], index[id(du)], src, dst, sp.name, dp.name))
-        du.gather[dst] = src
-    _check_parameters(system, units)
+        links.append(link)
+        du.gather[link.dst_pos] = link.src
+    _resolve_parameters(units)
     _check_inputs_fed(units, driven, index)
-    return Plan(system, units, links, offset, const_offset, names, unzip_dirs)
+    return Plan(system, units, links, offset, const_offset, [str(r) for r in signals], signals, unzip_dirs)
 
 
 def _check_inputs_fed(units: list[Unit], driven: dict, index: dict) -> None:
     """Every input is fed by a connection or has a start value (its own or from the graph file)."""
     for u in units:
-        given = {k.split("[")[0] for k in u.comp.parameters}
+        given = {s.port.name for s in u.settings}
         for p in u.ports.values():
             if p.causality != "input" or p.name in given:
                 continue
@@ -303,33 +351,36 @@ def _check_inputs_fed(units: list[Unit], driven: dict, index: dict) -> None:
                                                      "the component's parameters")
 
 
-def _value_offset(ports: list[Port], port: Port) -> int:
-    offset = 0
-    for p in ports:
-        if p is port:
-            return offset
-        offset += p.size
-    raise KeyError(port.name)
-
-
-def _check_parameters(system: System, units: list[Unit]) -> None:
+def _resolve_parameters(units: list[Unit]) -> None:
+    """Each unit's ``comp.parameters``, parsed and checked once, into ``unit.settings``."""
     for u in units:
-        for key, value in u.comp.parameters.items():
-            origin = u.comp.parameter_origins.get(key, u.comp.origin)
-            name = key.split("[")[0]
-            port = u.ports.get(name)
+        for text, value in u.comp.parameters.items():
+            origin = u.comp.parameter_origins.get(text, u.comp.origin)
+            key = ParamKey.parse(text)
+            port = u.ports.get(key.name)
             if port is None or port.causality not in ("parameter", "input"):
                 settable = [p.name for p in u.ports.values() if p.causality in ("parameter", "input")]
-                raise ConfigError(origin, f"component '{u.name}' has no parameter or input '{key}'"
-                                          f"{_suggest(name, settable)}")
-            values = parameter_values(port, key, value, origin)
-            if not all(isinstance(v, float) and math.isfinite(v) for v in values):
-                raise ConfigError(origin, f"'{u.name}.{key}': values must be finite numbers")
+                raise ConfigError(origin, f"component '{u.name}' has no parameter or input '{text}'"
+                                          f"{_suggest(key.name, settable)}")
+            setting = make_setting(port, key, value, origin, f"{u.name}.{text}")
+            if not all(isinstance(v, float) and math.isfinite(v) for v in setting.values):
+                raise ConfigError(origin, f"'{u.name}.{text}': values must be finite numbers")
+            u.settings.append(setting)
 
 
-def parameter_values(port: Port, key: str, value, origin: Origin) -> list[float]:
+def make_setting(port: Port, key: ParamKey, value, origin: Origin, label: str) -> Setting:
+    """``value`` for ``key`` of ``port`` as a Setting; ``label`` names the key in errors ("comp.key")."""
+    if key.element is not None and not 1 <= key.element <= port.size:
+        raise ConfigError(origin, f"'{label}' is out of range: '{port.name}' has {port.size} elements")
+    elements = list(range(port.size)) if key.element is None else [key.element - 1]
+    return Setting(key, port, elements, parameter_values(port, key, value, origin), origin)
+
+
+def parameter_values(port: Port, key: ParamKey | str, value, origin: Origin) -> list[float]:
     """Values for a whole port (a list of its size, or one number broadcast) or for key 'name[i]'."""
-    if "[" in key:
+    if isinstance(key, str):
+        key = ParamKey.parse(key)
+    if key.element is not None:
         if isinstance(value, list):
             raise ConfigError(origin, f"'{key}' names one element; give one number")
         return [_num(value, key, origin)]
@@ -350,8 +401,8 @@ def recorded(plan: Plan) -> np.ndarray:
     """Indices into V of the recorded signals (the output part), by the [record] patterns."""
     patterns = plan.system.record.signals
     keep = []
-    for i, name in enumerate(plan.signal_names):
-        base = name.split("[")[0]
+    for i, (name, ref) in enumerate(zip(plan.signal_names, plan.signals)):
+        base = f"{ref.component}.{ref.port}"
         if any(fnmatch.fnmatchcase(name, p) or fnmatch.fnmatchcase(base, p) for p in patterns):
             keep.append(i)
     return np.array(keep, dtype=np.intp)

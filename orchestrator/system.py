@@ -55,12 +55,39 @@ class PortRef:
             raise ConfigError(origin, f"'{text}': index ranges are 1-based and increasing")
         return cls(m.group(1), m.group(2), first, last)
 
-    def __str__(self) -> str:
+    @property
+    def local(self) -> str:
+        """The reference without its component: ``port``, ``port[i]`` or ``port[i:j]``."""
         if self.first is None:
-            return f"{self.component}.{self.port}"
+            return self.port
         if self.first == self.last:
-            return f"{self.component}.{self.port}[{self.first}]"
-        return f"{self.component}.{self.port}[{self.first}:{self.last}]"
+            return f"{self.port}[{self.first}]"
+        return f"{self.port}[{self.first}:{self.last}]"
+
+    def __str__(self) -> str:
+        return f"{self.component}.{self.local}"
+
+
+_KEY = re.compile(r"^(.+)\[(\d+)\]$")
+
+
+@dataclass(frozen=True)
+class ParamKey:
+    """A parameter or input of one component as a graph file names it: ``name`` or ``name[i]`` (1-based).
+
+    Any other text is a whole name (FMU variable names need not be identifiers).
+    """
+
+    name: str
+    element: int | None = None  # 1-based
+
+    @classmethod
+    def parse(cls, text: str) -> "ParamKey":
+        m = _KEY.match(text)
+        return cls(m.group(1), int(m.group(2))) if m else cls(text)
+
+    def __str__(self) -> str:
+        return self.name if self.element is None else f"{self.name}[{self.element}]"
 
 
 @dataclass
