@@ -74,11 +74,19 @@ class LoadedSystem:
                 raise ConfigError(origin, f"--set {key}: no component named '{comp}'") from None
         return LoadedSystem(s, self.command_parsers)
 
-    def run(self, out: str | Path | None = None, *, progress: bool = False, **overrides) -> RunResult:
-        """Run; with ``out`` a run folder is written (traces, config copy, summary.json, .rrd)."""
+    def run(self, out: str | Path | None = None, *, progress: bool = False, init_cache: bool | None = None,
+            **overrides) -> RunResult:
+        """Run; with ``out`` a run folder is written (traces, config copy, summary.json, .rrd).
+
+        ``init_cache``: restore expensive initializations (the plant's settling) made before with the same
+        values from the initialization-state cache (orchestrator/init_cache.py); None: on unless the
+        environment has ``COSOT_INIT_CACHE=0``. ``summary["init_cache"]`` says, per cached component,
+        whether it was a "hit" or a "miss".
+        """
         system = self.with_overrides(**overrides).system if overrides else self.system
         plan = build_plan(system.copy(), build_root(), self.command_parsers)
         master = Master(plan)
+        master.init_cache = init_cache
         folder = Path(out) if out is not None else None
         if folder is not None:
             folder.mkdir(parents=True, exist_ok=True)
@@ -86,6 +94,7 @@ class LoadedSystem:
         result = master.run(folder, progress=progress)
         result.summary["versions"] = _versions()
         result.summary["config"] = str(system.source)
+        result.summary["init_cache"] = getattr(master, "init_cache_outcome", {})
         if folder is not None:
             write_summary(folder, result.summary)
         return result

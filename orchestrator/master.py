@@ -247,7 +247,12 @@ class Master:
     # ------------------------------------------------------------------ the run
 
     def _initialize(self) -> None:
+        from .init_cache import InitCache
+
         system = self.plan.system
+        # an expensive initialization (the plant's settling) made before with the same calls is restored
+        # from the initialization-state cache (init_cache.py; off: self.init_cache = False or COSOT_INIT_CACHE=0)
+        cache = InitCache(self.plan.units, getattr(self, "init_cache", None))
         for unit in self.plan.units:
             unit.slave.instantiate()
         for unit in self.plan.units:
@@ -262,6 +267,7 @@ class Master:
                 self._read_outputs(unit, system.start_time)
         for unit in self.plan.units:
             unit.slave.exit_initialization()
+        self.init_cache_outcome = cache.close()  # {component: "hit", "miss" or "uncached"}
         for unit in self.plan.units:
             self._read_outputs(unit, system.start_time)
         self._prepare_fast_path()

@@ -56,7 +56,8 @@ typedef struct {
     /* allocate kernel memory (inst->kernel_mem); resources are in inst->resource_dir */
     int (*create)(struct cs_instance *inst);
     void (*destroy)(struct cs_instance *inst);
-    /* internal state from the parameters (at exit of initialization mode) */
+    /* internal state from the parameters and inputs: run in initialization mode before outputs are read
+     * and at its exit, once per change of the values (the runtime tracks them, see init_dirty) */
     int (*init)(struct cs_instance *inst);
     /* advance the internal state from t over h [s] with inputs held */
     int (*step)(struct cs_instance *inst, double t, double h);
@@ -99,6 +100,9 @@ typedef struct cs_instance {
     double t, t_start, t_stop;
     int stop_defined;
     int outputs_stale;             /* inputs or parameters changed since the outputs were computed */
+    int init_dirty;                /* a value the kernel's init reads (a parameter or input) changed, or
+                                      setup ran, since init last ran: init must run before the next Get
+                                      in initialization mode or at ExitInitializationMode */
     double *x, *u, *p, *y;
     void *kernel_mem;
     char message[1024];            /* formatting buffer for log messages */

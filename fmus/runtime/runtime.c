@@ -205,18 +205,23 @@ cs_status cs_set_float64(cs_instance *inst, const uint32_t *vr, size_t nvr, cons
         CS_LOG_ERROR(inst, "%s: nValues is %zu but the value references name %zu values.", fn, nvalues, k);
         return CS_ERROR;
     }
-    /* pass 2: write */
+    /* pass 2: write; a value that changes (bit for bit) before initialization ends makes the kernel's
+     * init due again, so that repeated Gets in initialization mode with nothing changed do not redo it */
     k = 0;
+    int changed = 0;
     for (size_t i = 0; i < nvr; i++) {
         int element, is_time;
         const cs_var *v = resolve(inst, vr[i], arrays, &element, &is_time, fn);
         double *dst = kind_array(inst, v->kind) + v->offset;
-        if (element >= 0) dst[element] = values[k++];
-        else {
-            memcpy(dst, values + k, (size_t)v->size * sizeof(double));
-            k += (size_t)v->size;
+        size_t n = element >= 0 ? 1 : (size_t)v->size;
+        if (element >= 0) dst += element;
+        if (memcmp(dst, values + k, n * sizeof(double)) != 0) {
+            changed = 1;
+            memcpy(dst, values + k, n * sizeof(double));
         }
+        k += n;
     }
+    if (changed && (inst->mode & (CS_INSTANTIATED | CS_INITIALIZATION))) inst->init_dirty = 1;
     inst->outputs_stale = 1;
     return CS_OK;
 }
@@ -261,10 +266,21 @@ static cs_status compute_outputs(cs_instance *inst, const char *when) {
     return CS_OK;
 }
 
-/* In initialization mode the internal state still follows the parameters. */
-static cs_status refresh_outputs(cs_instance *inst) {
+/* The kernel's init, when a value it reads changed since it last ran (init_dirty). */
+static int run_init_if_due(cs_instance *inst) {
     const cs_kernel *k = inst->model->kernel;
-    if (inst->mode == CS_INITIALIZATION && k->init && k->init(inst)) {
+    if (!inst->init_dirty) return 0;
+    if (k->init && k->init(inst)) return 1;
+    inst->init_dirty = 0;
+    cs_log(inst, CS_OK, "logEvents", "initialization: the %s kernel computed its initial state.", inst->model->name);
+    return 0;
+}
+
+/* In initialization mode the internal state still follows the parameters and inputs: the kernel's init
+ * runs again when one of them changed since it last ran (and only then: it may be expensive, e.g. the
+ * plant's settling). */
+static cs_status refresh_outputs(cs_instance *inst) {
+    if (inst->mode == CS_INITIALIZATION && run_init_if_due(inst)) {
         CS_LOG_ERROR(inst, "initialization failed: the kernel could not compute the initial state.");
         return fail(inst, CS_ERROR);
     }
@@ -292,6 +308,7 @@ static void load_start_values(cs_instance *inst) {
     inst->t_stop = 0.0;
     inst->stop_defined = 0;
     inst->outputs_stale = 1;
+    inst->init_dirty = 1;
     inst->mode = CS_INSTANTIATED;
 }
 
@@ -363,6 +380,7 @@ cs_status cs_setup(cs_instance *inst, double start, int stop_defined, double sto
     inst->t = inst->t_start = start;
     inst->stop_defined = stop_defined;
     inst->t_stop = stop;
+    inst->init_dirty = 1;
     return CS_OK;
 }
 
@@ -372,9 +390,11 @@ cs_status cs_enter_initialization(cs_instance *inst) {
     return CS_OK;
 }
 
+/* The kernel's init runs here only if a value changed since it last ran in initialization mode (or since
+ * an FMU state restored in initialization mode was taken): the state is then the one init computed from
+ * the same values, bit for bit. */
 cs_status cs_exit_initialization(cs_instance *inst) {
-    const cs_kernel *k = inst->model->kernel;
-    if (k->init && k->init(inst)) {
+    if (run_init_if_due(inst)) {
         CS_LOG_ERROR(inst, "ExitInitializationMode: the kernel could not compute the initial state.");
         return fail(inst, CS_ERROR);
     }
@@ -429,6 +449,7 @@ typedef struct {
     uint64_t ndoubles;
     double t, t_start, t_stop;
     int32_t stop_defined, outputs_stale;
+    int32_t init_dirty, reserved;
     double data[]; /* x, u, p, y, kernel extra */
 } snapshot;
 
@@ -459,6 +480,8 @@ static void save_into(const cs_instance *inst, snapshot *s) {
     s->t_stop = inst->t_stop;
     s->stop_defined = inst->stop_defined;
     s->outputs_stale = inst->outputs_stale;
+    s->init_dirty = inst->init_dirty;
+    s->reserved = 0;
     double *d = s->data;
     memcpy(d, inst->x, sizeof(double) * (size_t)m->nx), d += m->nx;
     memcpy(d, inst->u, sizeof(double) * (size_t)m->nu), d += m->nu;
@@ -514,6 +537,7 @@ cs_status cs_set_state(cs_instance *inst, const void *state) {
     inst->t_stop = s->t_stop;
     inst->stop_defined = s->stop_defined;
     inst->outputs_stale = s->outputs_stale;
+    inst->init_dirty = s->init_dirty;
     return CS_OK;
 }
 
