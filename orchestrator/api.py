@@ -6,7 +6,7 @@ import datetime
 import os
 import platform
 import shutil
-from importlib import metadata
+import sys
 from pathlib import Path
 
 from .master import Master, RunResult
@@ -109,11 +109,34 @@ def default_run_folder(system_name: str) -> Path:
     return Path("runs") / f"{system_name}-{stamp}"
 
 
+_DISTRIBUTIONS = {"cosot": "cosot", "fmpy": "fmpy", "numpy": "numpy", "pyarrow": "pyarrow", "rerun-sdk": "rerun"}
+"""distribution -> its module, whose ``__version__`` is read when it is imported already"""
+
+
 def _versions() -> dict[str, str]:
+    """The versions that go into summary.json: from the imported modules, else from the installed
+    distributions' metadata folder names (importlib.metadata alone costs 25 ms to import)."""
     out = {"python": platform.python_version(), "machine": platform.machine()}
-    for dist in ("cosot", "fmpy", "numpy", "pyarrow", "rerun-sdk"):
-        try:
-            out[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            pass
+    for dist, module in _DISTRIBUTIONS.items():
+        version = getattr(sys.modules.get(module), "__version__", None) or _installed_version(dist)
+        if version:
+            out[dist] = str(version)
     return out
+
+
+def _installed_version(dist: str) -> str | None:
+    prefix = dist.replace("-", "_").lower() + "-"
+    for entry in sys.path:
+        try:
+            names = os.listdir(entry or ".")
+        except OSError:
+            continue
+        for name in names:
+            if name.lower().startswith(prefix) and name.endswith(".dist-info"):
+                return name[len(prefix): -len(".dist-info")]
+    from importlib import metadata
+
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return None

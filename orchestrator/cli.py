@@ -68,6 +68,9 @@ def _build_entities(system) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    """Run; then the walking figures from the traces in memory. The rerun recording and the 3D scene
+    are written by a detached process (reports/background.py) so that the command returns as soon as
+    the traces and summary.json are (``--wait`` waits for them): the run itself imports no rerun."""
     from .api import default_run_folder, load_system
     from .system import ConfigError
 
@@ -86,6 +89,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if not args.no_build:
             _build_entities(system.system)
         out = Path(args.out) if args.out else default_run_folder(system.name)
+        rerun = system.system.record.rerun
+        system.system.record.rerun = False  # recording.rrd: after the run, from the traces, in the background
         result = system.run(out, progress=True)
     except ConfigError as exc:
         print(f"cosot run: {exc}", file=sys.stderr)
@@ -110,12 +115,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
               + (f", ZMP at least {1e3 * walking['zmp_margin_min']:.1f} mm inside the support polygon"
                  if walking.get("zmp_margin_min") is not None else ""))
     print(f"run folder: {out}")
-    if system.system.record.rerun and (out / "traces.parquet").exists():
-        from ..reports.scene import write_scene
+    if rerun and any((out / f"traces.{ext}").exists() for ext in ("parquet", "csv")):
+        from ..reports.background import MARKER, start
+        from ..reports.scene import scene_components
 
-        scene = write_scene(out)
-        files = " ".join(str(p) for p in (out / "recording.rrd", scene) if p is not None and p.exists())
-        print(f"rerun recording: {files}  (open with: rerun {files})")
+        scene = (out / "traces.parquet").exists() and len(result.time) >= 2 and \
+            any(scene_components(["time", *result.traces]))
+        process = start(out, s["system"], recording=True, scene=scene)
+        paths = [out / "recording.rrd"] + ([out / "scene.rrd"] if scene else [])
+        if args.wait:
+            process.wait()
+            paths = [p for p in paths if p.exists()]
+        files = " ".join(str(p) for p in paths)
+        when = "" if args.wait else f"written in the background, done when {out / MARKER} exists; "
+        print(f"rerun recording: {files}  ({when}open with: rerun {files})")
     if result.error is not None:
         print(f"cosot run: {result.error}", file=sys.stderr)
         return 130 if result.status == "interrupted" else 1
@@ -218,6 +231,9 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--step", type=float, help="macro step [s]")
     r.add_argument("--master", choices=["gauss-seidel", "jacobi"], help="evaluation order")
     r.add_argument("--no-build", action="store_true", help="do not (re)build cosot's FMUs first")
+    r.add_argument("--wait", action="store_true",
+                   help="return once recording.rrd and scene.rrd are written (default: they are written in the "
+                        "background, RUN_DIR/reports.json when done)")
     r.set_defaults(run=_cmd_run)
 
     g = sub.add_parser("graph", help="print the system as a Graphviz dot graph")

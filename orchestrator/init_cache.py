@@ -51,7 +51,6 @@ import hashlib
 import json
 import os
 import struct
-import tempfile
 import time
 from pathlib import Path
 
@@ -121,6 +120,8 @@ def _write(path: Path, fmu_sha: str, version: int, events, state: bytes) -> None
                          "events": [[kind, len(vrs), len(values)] for kind, vrs, values in events],
                          "state": len(state)}).encode()
     body = _MAGIC + struct.pack("<q", len(header)) + header + b"".join(v + x for _, v, x in events) + state
+    import tempfile
+
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
     try:

@@ -27,30 +27,40 @@ def _components_with(columns: list[str], port: str, size: int) -> list[str]:
     return found
 
 
+def scene_components(columns: list[str]) -> tuple[list[str], list[str]]:
+    """(robots, pattern generators) a scene is drawn for, found by the traces' column names."""
+    robots = [c for c in _components_with(columns, "base_pose", 7) if f"{c}.q[{talos.NJ}]" in columns]
+    walkers = [c for c in _components_with(columns, "left_foot_ref", 7) if f"{c}.zmp_ref[2]" in columns]
+    return robots, walkers
+
+
 def _block(table, comp: str, port: str, size: int) -> np.ndarray:
     return np.column_stack([table.column(f"{comp}.{port}[{i}]").to_numpy() for i in range(1, size + 1)])
 
 
-def write_scene(folder: str | Path, every: float = 0.02, recording_id: str | None = None) -> Path | None:
+def write_scene(folder: str | Path, every: float = 0.02, recording_id: str | None = None,
+                table=None) -> Path | None:
     """Write ``scene.rrd`` into a run folder; None when the traces hold no robot and no walking pattern.
 
-    every [s]: the time between two 3D frames (the traces may be denser).
+    every [s]: the time between two 3D frames (the traces may be denser). table: the traces as a
+    pyarrow table, when already read (else ``traces.parquet`` is).
     """
-    import pyarrow.parquet as pq
-    import rerun as rr
-
     folder = Path(folder)
-    table = pq.read_table(folder / "traces.parquet")
+    if table is None:
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(folder / "traces.parquet")
     columns = table.column_names
     time = table.column("time").to_numpy()
     if len(time) < 2:
         return None
     stride = max(1, int(round(every / max(time[1] - time[0], 1e-12))))
     rows = np.arange(0, len(time), stride)
-    robots = [c for c in _components_with(columns, "base_pose", 7) if f"{c}.q[{talos.NJ}]" in columns]
-    walkers = [c for c in _components_with(columns, "left_foot_ref", 7) if f"{c}.zmp_ref[2]" in columns]
+    robots, walkers = scene_components(columns)
     if not robots and not walkers:
         return None
+    import rerun as rr
+
     if recording_id is None:
         import json
 

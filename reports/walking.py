@@ -80,11 +80,57 @@ def support_margin(zmp: np.ndarray, feet: list[np.ndarray], contacts: np.ndarray
         corners.append(foot[:, None, :2] + np.stack([c[:, None] * half[:, 0] - s[:, None] * half[:, 1],
                                                      s[:, None] * half[:, 0] + c[:, None] * half[:, 1]], axis=2))
     out = np.full(len(zmp), np.nan)
-    for k in range(len(zmp)):
-        touching = [c[k] for c, on in zip(corners, contacts[k]) if on > 0.5]
-        if touching:
-            out[k] = _margin(zmp[k], _hull(np.vstack(touching)))
+    on = np.asarray(contacts) > 0.5
+    # one sole: its rectangle is the polygon (its corners are counter-clockwise already), every such
+    # sample at once; the same edges as _hull gives, so the same numbers bit for bit
+    for f, c in enumerate(corners):
+        alone = on[:, f] & (on.sum(axis=1) == 1)
+        if alone.any():
+            out[alone] = _margins(zmp[alone], c[alone])
+    for touching in {tuple(row) for row in on[on.sum(axis=1) > 1]}:   # several soles: the hull of their corners
+        rows = np.flatnonzero(np.all(on == touching, axis=1))
+        points = np.concatenate([c[rows] for c, o in zip(corners, touching) if o], axis=1)
+        out[rows] = _hull_margins(zmp[rows], points)
     return out
+
+
+def _hull_margins(points: np.ndarray, sets: np.ndarray) -> np.ndarray:
+    """_margin(points[k], _hull(sets[k])) for every k ([samples, n, xy] point sets), at once.
+
+    An edge i -> j of the hull has every other point strictly on its left; with no orientation closer
+    to zero than 1e-12 (the rounding of one is about 1e-17 here), that is exactly the hull _hull finds,
+    and each edge gives _margin's numbers. A sample closer to degenerate (collinear corners) goes
+    through _hull and _margin themselves."""
+    n = sets.shape[1]
+    o, a, b = sets[:, :, None, None, :], sets[:, None, :, None, :], sets[:, None, None, :, :]
+    turn = (a[..., 0] - o[..., 0]) * (b[..., 1] - o[..., 1]) - (a[..., 1] - o[..., 1]) * (b[..., 0] - o[..., 0])
+    i, j, k = np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij")
+    others = (k != i) & (k != j) & (i != j)
+    edge = np.all((turn > 0) | ~others, axis=3) & (i[..., 0] != j[..., 0])
+    robust = np.all((np.abs(turn) > 1e-12) | ~others, axis=(1, 2, 3))
+    start = np.broadcast_to(sets[:, :, None, :], turn.shape[:3] + (2,))
+    edges = sets[:, None, :, :] - sets[:, :, None, :]                  # [sample, i, j, xy]: point j - point i
+    with np.errstate(invalid="ignore", divide="ignore"):               # i == j: masked out below
+        normals = np.stack([edges[..., 1], -edges[..., 0]], axis=3) / np.linalg.norm(edges, axis=3)[..., None]
+        rel = points[:, None, None, :] - start
+        depth = -np.max(np.where(edge, np.einsum("kabi,kabi->kab", rel, normals), -np.inf), axis=(1, 2))
+        t = np.clip(np.einsum("kabi,kabi->kab", rel, edges) / np.einsum("kabi,kabi->kab", edges, edges), 0, 1)
+        gap = np.linalg.norm(start + t[..., None] * edges - points[:, None, None, :], axis=3)
+    out = np.where(depth >= 0, depth, -np.min(np.where(edge, gap, np.inf), axis=(1, 2)))
+    for k in np.flatnonzero(~robust):
+        out[k] = _margin(points[k], _hull(sets[k]))
+    return out
+
+
+def _margins(points: np.ndarray, polygons: np.ndarray) -> np.ndarray:
+    """_margin of points[k] to polygons[k] (CCW, [samples, vertices, xy]), all samples at once."""
+    edges = np.roll(polygons, -1, axis=1) - polygons
+    normals = np.stack([edges[..., 1], -edges[..., 0]], axis=2) / np.linalg.norm(edges, axis=2)[..., None]
+    rel = points[:, None, :] - polygons
+    depth = -np.max(np.einsum("kij,kij->ki", rel, normals), axis=1)
+    t = np.clip(np.einsum("kij,kij->ki", rel, edges) / np.einsum("kij,kij->ki", edges, edges), 0, 1)
+    outside = -np.min(np.linalg.norm(polygons + t[..., None] * edges - points[:, None, :], axis=2), axis=1)
+    return np.where(depth >= 0, depth, outside)
 
 
 def walking_figures(time: np.ndarray, traces: dict[str, np.ndarray], settle: float = 0.1) -> dict | None:
@@ -123,11 +169,13 @@ def walking_figures(time: np.ndarray, traces: dict[str, np.ndarray], settle: flo
         planned = _get(traces, pg, f"{side}_foot_ref", 7)
         actual = _get(traces, robot, f"{side}_foot_pose", 7)
         grounded = planned[:, 2] < 1e-6
-        # how long the planned foot has rested where it is
-        rest = np.zeros(len(time))
-        for k in range(1, len(time)):
-            still = grounded[k] and np.all(np.abs(planned[k, :2] - planned[k - 1, :2]) < 1e-9)
-            rest[k] = rest[k - 1] + dt if still else 0.0
+        # how long the planned foot has rested where it is: dt added once per sample it stays (the sums
+        # of a cumsum, as a loop adding dt would make them)
+        still = np.zeros(len(time), dtype=bool)
+        still[1:] = grounded[1:] & np.all(np.abs(planned[1:, :2] - planned[:-1, :2]) < 1e-9, axis=1)
+        index = np.arange(len(time))
+        samples = index - np.maximum.accumulate(np.where(still, 0, index))
+        rest = np.concatenate([[0.0], np.cumsum(np.full(len(time), dt))])[samples]
         check = rest >= settle
         if check.any():
             worst_pos = max(worst_pos, float(np.max(np.linalg.norm(actual[check, :2] - planned[check, :2], axis=1))))

@@ -17,8 +17,8 @@ CONFIGS = sorted((Path(__file__).resolve().parent.parent / "configs").glob("*.to
 @pytest.mark.parametrize("config", CONFIGS, ids=[c.stem for c in CONFIGS])
 def test_config_runs_to_the_end(config, tmp_path):
     out = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-m", "cosot.orchestrator.cli", "run", str(config), "--out", str(out)],
-                          capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "cosot.orchestrator.cli", "run", str(config), "--out", str(out),
+                           "--wait"], capture_output=True, text=True)   # --wait: recording.rrd is written after
     assert proc.returncode == 0, proc.stdout + proc.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "ok"

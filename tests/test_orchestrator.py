@@ -222,7 +222,7 @@ fmu = "{toys['clock'].fmi3}"
 """)
     out = tmp_path / "run"
     proc = subprocess.run([sys.executable, "-m", "cosot.orchestrator.cli", "run", str(config), "--out", str(out),
-                           "--no-build"], capture_output=True, text=True)
+                           "--no-build", "--wait"], capture_output=True, text=True)   # --wait: for recording.rrd
     assert proc.returncode == 1, proc.stdout + proc.stderr
     assert "component 'bad'" in proc.stderr and "t = 0.49" in proc.stderr and "not finite" in proc.stderr
     assert "Traceback" not in proc.stderr

@@ -60,3 +60,37 @@ def test_support_margin_of_hand_made_soles():
     yawed = [np.array([[0.0, 0.0, 0.0, np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)]]), feet[1][:1]]
     # turned by 90 degrees the sole is 0.1 long along x: a point 0.06 ahead is 1 cm outside
     assert abs(support_margin(np.array([[0.06, 0.0]]), yawed, np.array([[1, 0]]), sole=(0.2, 0.1))[0] + 0.01) < 1e-12
+
+
+def test_support_margin_all_at_once_equals_sample_by_sample():
+    """support_margin works on every sample at once; each value is the per-sample hull and margin's
+    (_hull, _margin) bit for bit: random stances, one or both soles down, ZMPs inside and outside,
+    and the degenerate case of soles side by side at the same x and yaw (collinear corners)."""
+    from cosot.reports.walking import TALOS_SOLE, _hull, _margin, _yaw, support_margin
+
+    rng = np.random.default_rng(7)
+    n = 600
+    feet = []
+    for y in (0.09, -0.09):
+        pose = np.zeros((n, 7))
+        pose[:, 0] = rng.uniform(-0.15, 0.15, n)
+        pose[:, 1] = y + rng.uniform(-0.03, 0.03, n)
+        yaw = rng.uniform(-0.3, 0.3, n)
+        pose[:, 3], pose[:, 6] = np.cos(yaw / 2), np.sin(yaw / 2)
+        feet.append(pose)
+    feet[1][:50, [0, 3, 6]] = feet[0][:50, [0, 3, 6]]        # side by side: corners exactly collinear
+    feet[1][:50, 3], feet[1][:50, 6] = 1.0, 0.0
+    feet[0][:50, 3], feet[0][:50, 6] = 1.0, 0.0
+    contacts = rng.integers(0, 2, (n, 2))
+    contacts[:100] = 1
+    zmp = np.column_stack([rng.uniform(-0.3, 0.3, n), rng.uniform(-0.25, 0.25, n)])
+    got = support_margin(zmp, feet, contacts)
+    half = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * np.array(TALOS_SOLE) / 2
+    for k in range(n):
+        pts = []
+        for foot, on in zip(feet, contacts[k]):
+            if on:
+                c, s = np.cos(_yaw(foot[k:k + 1, 3:]))[0], np.sin(_yaw(foot[k:k + 1, 3:]))[0]
+                pts.append(foot[k, :2] + np.column_stack([c * half[:, 0] - s * half[:, 1], s * half[:, 0] + c * half[:, 1]]))
+        want = _margin(zmp[k], _hull(np.vstack(pts))) if pts else np.nan
+        assert (np.isnan(want) and np.isnan(got[k])) or got[k] == want, k
