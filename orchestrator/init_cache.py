@@ -251,7 +251,10 @@ class _Recorder:
         if entry is not None and not self.failed and self._restore(entry):
             self._real["exit_initialization"]()
             self.outcome = "hit"
-            os.utime(entry.path)  # recently used
+            try:
+                os.utime(entry.path)  # recently used: the last to go
+            except OSError:
+                pass
             return
         if self.failed or self.last_get is None:
             self._real["exit_initialization"]()
