@@ -18,6 +18,7 @@ $(INSTALLED): pyproject.toml
 install: $(INSTALLED)
 
 build: $(INSTALLED)
+	$(BIN)/python -m compileall -q cosot models fmus orchestrator reports  # bytecode, so a command starts without compiling cosot
 	$(BIN)/cosot build
 
 demo: build

@@ -33,10 +33,12 @@ import math
 import re
 from dataclasses import KW_ONLY, dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Callable, Iterable, Sequence
 
-import casadi as ca
 import numpy as np
+
+if TYPE_CHECKING:  # casadi is imported where a kernel is made, not to read an entity's declaration
+    import casadi as ca
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
@@ -319,6 +321,8 @@ class Layout:
 
     def pack(self, view: dict, **changes):
         """A new vector: every field from ``changes`` when given there, else from ``view``."""
+        import casadi as ca
+
         unknown = set(changes) - set(self.slices)
         if unknown:
             raise KeyError(f"unknown fields {sorted(unknown)}")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import math
 import re
+import shutil
 import zipfile
 from abc import ABC, abstractmethod
 from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_void_p
@@ -20,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
+
+from .cache import cached_extraction
 
 _ELEMENT = re.compile(r"^(.*)\[(\d+(?:,\d+)*)\]$")
 REAL_TYPES = ("Real", "Float64", "Float32")
@@ -44,8 +47,13 @@ class Port:
     size: int = 0
 
 
-def safe_extract(path: Path) -> str:
-    """Extract an FMU, refusing archives whose entries would land outside the target folder."""
+def safe_extract(path: Path, private: bool = False) -> tuple[str, bool]:
+    """(folder, owned) of an extracted FMU, refusing archives whose entries would land outside the folder.
+
+    The folder is the shared one of the FMU cache (orchestrator/cache.py: one per FMU content, reused by
+    later runs; ``owned`` False) unless ``private`` or the cache is off or unwritable: then a temporary
+    folder the caller removes (``owned`` True).
+    """
     try:
         with zipfile.ZipFile(path) as z:
             for name in z.namelist():
@@ -53,7 +61,11 @@ def safe_extract(path: Path) -> str:
                     raise FMUError(f"{path}: the archive entry '{name}' points outside the FMU; refusing to extract")
     except zipfile.BadZipFile:
         raise FMUError(f"{path}: not a zip archive (an FMU is a zip file)") from None
-    return extract(str(path))
+    if not private:
+        folder = cached_extraction(path, lambda fmu, into: extract(str(fmu), unzipdir=str(into)))
+        if folder is not None:
+            return str(folder), False
+    return extract(str(path)), True
 
 
 def read_ports(md) -> dict[str, Port]:
@@ -352,11 +364,21 @@ def open_slave(name: str, path: Path, unzipdir: str, md) -> Slave:
     return (Fmi2Slave if version == "2" else Fmi3Slave)(name, path, unzipdir, md)
 
 
-def load_model(path: Path):
-    """(model description, unzip folder) of an FMU, with clear errors for broken archives."""
+def load_model(path: Path, private: bool = False):
+    """(model description, unzip folder, owned) of an FMU, with clear errors for broken archives; an owned
+    folder is the caller's to remove (see :func:`safe_extract`)."""
     if not path.exists():
         raise FMUError(f"{path}: no such FMU")
-    unzipdir = safe_extract(path)
+    unzipdir, owned = safe_extract(path, private)
+    try:
+        return _read_description(path, unzipdir) + (owned,)
+    except FMUError:
+        if owned:
+            shutil.rmtree(unzipdir, ignore_errors=True)
+        raise
+
+
+def _read_description(path: Path, unzipdir: str):
     xml = Path(unzipdir) / "modelDescription.xml"
     if not xml.is_file():
         raise FMUError(f"{path}: the archive has no modelDescription.xml")

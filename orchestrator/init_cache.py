@@ -56,6 +56,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import cache
+
 MIN_SECONDS = 0.05
 """An initialization that took less than this is not worth an entry."""
 
@@ -64,7 +66,6 @@ MAX_ENTRIES = 16
 
 _MAGIC = b"COSOT-INIT-1\n"
 _SET, _GET, _SETUP = "set", "get", "setup"
-_digests: dict[tuple, str] = {}
 
 
 def enabled(flag: bool | None = None) -> bool:
@@ -75,7 +76,8 @@ def enabled(flag: bool | None = None) -> bool:
 
 
 def cache_root() -> Path:
-    return Path(os.environ.get("COSOT_CACHE_DIR", Path.home() / ".cache" / "cosot")) / "init"
+    """Where the initialization states are kept: ``init/`` of cosot's cache (orchestrator/cache.py)."""
+    return cache.cache_root() / "init"
 
 
 def cacheable(slave) -> bool:
@@ -86,15 +88,7 @@ def cacheable(slave) -> bool:
 
 
 def fmu_digest(path: Path) -> str:
-    st = path.stat()
-    key = (str(path.resolve()), st.st_size, st.st_mtime_ns, st.st_ino)
-    if key not in _digests:
-        h = hashlib.sha256()
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                h.update(block)
-        _digests[key] = h.hexdigest()
-    return _digests[key]
+    return cache.file_digest(path)
 
 
 # ---------------------------------------------------------------- entries on disk

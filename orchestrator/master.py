@@ -20,6 +20,7 @@ from typing import Callable
 
 import numpy as np
 
+from .cache import cache_root
 from .events import compile_condition
 from .fmu import Port
 from .graph import algebraic_loops, format_cycle, gauss_seidel_order
@@ -144,7 +145,9 @@ class Master:
         self._zeros = np.zeros(n_out)
         self.plugged: dict[tuple[str, str], Link] = {(str(l.conn.source), str(l.conn.target)): l for l in plan.links}
         self.iterations = 0
-        self._stepper = load_stepper()  # None: the Python loop
+        self.init_cache: bool | None = None  # the initialization-state cache: None from the environment
+        self.init_cache_outcome: dict[str, str] = {}  # per cached component, "hit" or "miss" (set by _initialize)
+        self._stepper = load_stepper(cache_root())  # None: the Python loop
         # the fast path, made by _prepare_fast_path once the FMUs are initialized
         self._fast: list[FastUnit] = []  # in self.order
         self._fast_of: dict[int, FastUnit] = {}  # by index into plan.units

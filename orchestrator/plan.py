@@ -155,10 +155,14 @@ def _load_units(system: System, build_root: Path, unzip_dirs: list[str]) -> list
             if path.resolve() in extracted:
                 md, unzipdir = extracted[path.resolve()]
             else:
-                md, unzipdir = load_model(path)
-                unzip_dirs.append(unzipdir)
-                if not md.coSimulation.canBeInstantiatedOnlyOncePerProcess:
+                md, unzipdir, owned = load_model(path)
+                if md.coSimulation.canBeInstantiatedOnlyOncePerProcess:
+                    if not owned:  # its own copy of the binary, not the shared cache's
+                        md, unzipdir, owned = load_model(path, private=True)
+                else:
                     extracted[path.resolve()] = (md, unzipdir)
+                if owned:
+                    unzip_dirs.append(unzipdir)
         except FMUError as exc:
             raise ConfigError(comp.origin, f"component '{comp.name}': {exc}") from None
         version = int(md.fmiVersion[0])

@@ -22,9 +22,9 @@ from fmpy import read_model_description
 from lxml import etree
 
 from .fmu import REAL_TYPES, Port, read_ports
-from .plan import parameter_values, resolve_fmu
+from .plan import make_setting, resolve_fmu
 from .ssp_xml import COSOT, NSMAP, OMS, SSC, SSD, SSV, DEFAULT_SSD, tag
-from .system import Component, ConfigError, Connection, Origin, PortRef, System
+from .system import Component, ConfigError, Connection, Origin, ParamKey, PortRef, System
 
 _ELEMENT = re.compile(r"^(.*)\[(\d+(?:,\d+)*)\]$")
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)  # fixed, so that the same system gives the same bytes
@@ -193,21 +193,14 @@ def _component(elements, m: _Model, source: str) -> None:
 def _scalar_parameters(m: _Model):
     """(FMI variable name, value) per scalar, in the order the master applies them (later wins)."""
     values: dict[str, float] = {}
-    for key, value in m.comp.parameters.items():
-        base = key.split("[")[0]
-        port = m.ports.get(base)
+    for text, value in m.comp.parameters.items():
+        key = ParamKey.parse(text)
+        port = m.ports.get(key.name)
         if port is None or port.causality not in ("parameter", "input"):
-            raise ConfigError(m.comp.origin, f"component '{m.comp.name}' has no parameter or input '{key}'")
-        numbers = parameter_values(port, key, value, m.comp.origin)
-        if "[" in key:
-            k = int(key.split("[")[1].rstrip("]")) - 1
-            if not 0 <= k < port.size:
-                raise ConfigError(m.comp.origin, f"'{m.comp.name}.{key}' is out of range (size {port.size})")
-            elements = [k]
-        else:
-            elements = range(port.size)
-        for k, v in zip(elements, numbers):
-            name = m.names[base][k]
+            raise ConfigError(m.comp.origin, f"component '{m.comp.name}' has no parameter or input '{text}'")
+        setting = make_setting(port, key, value, m.comp.origin, f"{m.comp.name}.{text}")
+        for k, v in zip(setting.elements, setting.values):
+            name = m.names[key.name][k]
             values.pop(name, None)
             values[name] = v
     return values.items()

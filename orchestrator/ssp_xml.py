@@ -14,7 +14,6 @@ worker, or read again (the same bytes reuse the same folder).
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
 import tempfile
@@ -26,6 +25,7 @@ from urllib.request import url2pathname
 
 from lxml import etree
 
+from .cache import cache_root, file_digest
 from .system import ConfigError, Origin
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -136,21 +136,9 @@ def _escapes(name: str) -> bool:
             or (bool(pure.parts) and ":" in pure.parts[0]))
 
 
-def cache_root() -> Path:
-    env = os.environ.get("COSOT_CACHE_DIR")
-    if env:
-        return Path(env)
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    return (Path(xdg) if xdg else Path.home() / ".cache") / "cosot"
-
-
 def _extract(path: Path, z: zipfile.ZipFile) -> Path:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
     parent = cache_root() / "ssp"
-    folder = parent / f"{path.stem}-{digest.hexdigest()[:16]}"
+    folder = parent / f"{path.stem}-{file_digest(path)[:16]}"
     if (folder / DEFAULT_SSD).is_file():
         return folder
     try:

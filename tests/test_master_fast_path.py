@@ -41,9 +41,9 @@ def fresh_stepper(monkeypatch, tmp_path):
     return monkeypatch
 
 
-def test_ctypes_mirror_matches_the_c_structs(fresh_stepper):
+def test_ctypes_mirror_matches_the_c_structs(fresh_stepper, tmp_path):
     fresh_stepper.setenv("COSOT_MASTER_LOOP", "native")
-    lib = native.load_stepper()
+    lib = native.load_stepper(tmp_path / "cache")
     assert lib.cs_unit_size() == ctypes.sizeof(native.CsUnit)
     native.check_layout(lib)
 
@@ -75,7 +75,7 @@ def test_a_stepper_that_does_not_build_warns_and_falls_back(fresh_stepper, tmp_p
     fresh_stepper.setattr(native, "SOURCE", _broken_source(tmp_path))
     fresh_stepper.delenv("COSOT_MASTER_LOOP", raising=False)
     with pytest.warns(RuntimeWarning, match="unused_here"):
-        assert native.load_stepper() is None
+        assert native.load_stepper(tmp_path / "cache") is None
     err = capsys.readouterr().err
     assert "the C step loop cannot be built" in err and "error: unused variable" in err
 
@@ -84,22 +84,22 @@ def test_asking_for_the_native_loop_that_does_not_build_is_an_error(fresh_steppe
     fresh_stepper.setattr(native, "SOURCE", _broken_source(tmp_path))
     fresh_stepper.setenv("COSOT_MASTER_LOOP", "native")
     with pytest.raises(native.NativeStepperError, match="unused_here"):
-        native.load_stepper()
+        native.load_stepper(tmp_path / "cache")
     fresh_stepper.setenv("COSOT_MASTER_LOOP", "python")
-    assert native.load_stepper() is None
+    assert native.load_stepper(tmp_path / "cache") is None
 
 
-def test_no_compiler(fresh_stepper):
+def test_no_compiler(fresh_stepper, tmp_path):
     fresh_stepper.setenv("CC", "/nonexistent/cc")
     fresh_stepper.setenv("COSOT_MASTER_LOOP", "c")
     with pytest.raises(native.NativeStepperError, match="not found"):
-        native.load_stepper()
+        native.load_stepper(tmp_path / "cache")
 
 
-def test_unknown_loop_name(fresh_stepper):
+def test_unknown_loop_name(fresh_stepper, tmp_path):
     fresh_stepper.setenv("COSOT_MASTER_LOOP", "fortran")
     with pytest.raises(native.NativeStepperError, match="COSOT_MASTER_LOOP"):
-        native.load_stepper()
+        native.load_stepper(tmp_path / "cache")
 
 
 def _write(tmp_path, text):

@@ -27,14 +27,14 @@
 #include "cosot_runtime.h"
 #include "model_layout.h"
 
-#define NJ 32
-#define GRAVITY 9.81
+#define NJ CS_N_Y_Q /* the joints, from the entity's ports (models/robot/plant.py) */
 
 enum { LEFT = 0, RIGHT = 1 };
 
 typedef struct {
     mjModel *m;
     mjData *d;
+    double gravity; /* [m/s2] |g| of the MJCF made from the robot model (models/robot/talos.py) */
     int base_body;
     int sole_site[2], hand_site[2];
     int foot_force[2], foot_torque[2], wrist_force[2], wrist_torque[2]; /* sensor addresses */
@@ -123,6 +123,7 @@ static int create(cs_instance *inst) {
                      (long)m->nu, (long)m->nq);
         return 1;
     }
+    s->gravity = -m->opt.gravity[2];
     s->state_size = mj_stateSize(m, mjSTATE_INTEGRATION);
     return 0;
 }
@@ -239,7 +240,7 @@ static void configure_model(cs_instance *inst, plant *s) {
     m->opt.timestep = p[CS_P_TIMESTEP];
     m->opt.integrator = p[CS_P_INTEGRATOR] > 0.5 ? mjINT_RK4 : mjINT_IMPLICITFAST;
     m->opt.gravity[0] = m->opt.gravity[1] = 0.0;
-    m->opt.gravity[2] = p[CS_P_GRAVITY] > 0.5 ? -GRAVITY : 0.0;
+    m->opt.gravity[2] = p[CS_P_GRAVITY] > 0.5 ? -s->gravity : 0.0;
     int ground = p[CS_P_GROUND] > 0.5;
     m->geom_contype[s->floor_geom] = m->geom_conaffinity[s->floor_geom] = ground ? 1 : 0;
     int torque = p[CS_P_CONTROL_MODE] > 0.5;

@@ -63,10 +63,6 @@ class CsFailure(ctypes.Structure):
     _fields_ = [("unit", c_int), ("phase", c_int), ("status", c_int)]
 
 
-def cache_dir() -> Path:
-    return Path(os.environ.get("COSOT_CACHE_DIR", Path.home() / ".cache" / "cosot"))
-
-
 def requested_loop() -> str:
     """"auto", "native" or "python", from COSOT_MASTER_LOOP."""
     value = os.environ.get("COSOT_MASTER_LOOP", "")
@@ -79,16 +75,16 @@ def requested_loop() -> str:
     raise NativeStepperError(f"COSOT_MASTER_LOOP={value!r}: use 'native' (or 'c') or 'python'")
 
 
-def load_stepper() -> ctypes.CDLL | None:
-    """The compiled library, or None for the Python loop (asked for, or stepper.c does not build:
-    a warning, or NativeStepperError when the C loop was asked for)."""
+def load_stepper(cache: Path) -> ctypes.CDLL | None:
+    """The compiled library (kept in the folder ``cache``), or None for the Python loop (asked for, or
+    stepper.c does not build: a warning, or NativeStepperError when the C loop was asked for)."""
     global _LIB, _BUILD_ERROR, _WARNED
     loop = requested_loop()
     if loop == "python":
         return None
     if _LIB is None and _BUILD_ERROR is None:
         try:
-            _LIB = _load(_build())
+            _LIB = _load(_build(cache))
         except _BuildError as exc:
             _BUILD_ERROR = str(exc)
     if _LIB is not None:
@@ -109,13 +105,13 @@ class _BuildError(Exception):
     pass
 
 
-def _build() -> Path:
+def _build(cache: Path) -> Path:
     """The shared library of stepper.c in the cache folder, compiled if not there yet."""
     cc = os.environ.get("CC", "gcc")
     if shutil.which(cc) is None:
         raise _BuildError(f"no C compiler: '{cc}' not found (set CC)")
     digest = hashlib.sha256(SOURCE.read_bytes() + "\0".join((cc, *CFLAGS)).encode()).hexdigest()[:16]
-    lib = cache_dir() / f"cosot_stepper_{digest}.so"
+    lib = cache / f"cosot_stepper_{digest}.so"
     if lib.exists():
         return lib
     lib.parent.mkdir(parents=True, exist_ok=True)
