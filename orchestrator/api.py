@@ -91,6 +91,7 @@ class LoadedSystem:
         if folder is not None:
             folder.mkdir(parents=True, exist_ok=True)
             shutil.copy2(system.source, folder / system.source.name)
+            _copy_includes(system, folder)
         result = master.run(folder, progress=progress)
         result.summary["versions"] = _versions()
         result.summary["config"] = str(system.source)
@@ -140,3 +141,16 @@ def _installed_version(dist: str) -> str | None:
         return metadata.version(dist)
     except metadata.PackageNotFoundError:
         return None
+
+
+def _copy_includes(system: System, folder: Path) -> None:
+    """The parameter files the graph file includes, beside its copy at the same relative paths (so the copy runs
+    as it is); a file outside the graph file's folder goes under ``included/``."""
+    base = system.source.parent.resolve()
+    for path in system.includes:
+        try:
+            rel = path.resolve().relative_to(base)
+        except ValueError:
+            rel = Path("included") / path.name
+        (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(path, folder / rel)

@@ -152,6 +152,7 @@ class System:
     tolerance: float = 1e-10
     max_iterations: int = 50
     settings_origin: Origin | None = None
+    includes: list[Path] = field(default_factory=list)  # parameter files the graph file includes
 
     def copy(self) -> "System":
         """A copy whose settings and components can change without touching this one

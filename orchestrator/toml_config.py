@@ -113,9 +113,10 @@ def _read_toml(path: Path, at: Origin, what: str) -> tuple[dict, str]:
         raise ConfigError(Origin(str(path), line), f"invalid TOML: {message}") from None
 
 
-def _included_parameters(value, base: Path, at: Origin) -> tuple[dict, dict[str, Origin]]:
+def _included_parameters(value, base: Path, at: Origin, read: list[Path]) -> tuple[dict, dict[str, Origin]]:
     """A component's ``include``: parameter files (paths relative to the graph file), each a flat table of
-    ``name = value``; a later file wins over an earlier one. Returns the values and each one's origin."""
+    ``name = value``; a later file wins over an earlier one. Returns the values and each one's origin, and
+    appends the files to ``read``."""
     files = [value] if isinstance(value, str) else value
     if not isinstance(files, list) or not files or not all(isinstance(f, str) and f for f in files):
         raise ConfigError(at, "include must be a parameter file or a list of them (paths relative to the graph file)")
@@ -124,11 +125,13 @@ def _included_parameters(value, base: Path, at: Origin) -> tuple[dict, dict[str,
     for name in files:
         path = (base / name) if not Path(name).is_absolute() else Path(name)
         data, text = _read_toml(path, at, "parameter file")
+        if path not in read:
+            read.append(path)
         lines = {}
         for lineno, line in enumerate(text.splitlines(), start=1):
-            k = _KEY.match(line)
+            k = _KEY.match(line) or _HEADER.match(line)
             if k:
-                lines.setdefault(k.group(2).strip(), lineno)
+                lines.setdefault(k.group(2).strip().split(".")[0], lineno)
         for key, v in data.items():
             if isinstance(v, dict):
                 raise ConfigError(Origin(str(path), lines.get(key)), f"'{key}' is a table; a parameter file holds "
@@ -233,7 +236,7 @@ def load_toml(path: str | Path) -> System:
         comp.parameters, comp.parameter_origins = {}, {}
         if "include" in item:
             comp.parameters, comp.parameter_origins = _included_parameters(
-                item["include"], path.parent, loc.origin(file, "components", i, "include"))
+                item["include"], path.parent, loc.origin(file, "components", i, "include"), system.includes)
         comp.parameters.update(params)  # the component's own values win over its included files
         comp.parameter_origins.update(
             {k: loc.origin(file, "components", i, k if k in loc_keys(loc, i) else "parameters") for k in params})
