@@ -19,6 +19,7 @@ is computed at every call (a left-support decision in double support) and
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import casadi as ca
@@ -91,6 +92,7 @@ class FootstepFunctions:
     output: ca.Function
 
 
+@functools.cache  # one casadi build per prefix and process
 def build_functions(prefix: str = "footsteps") -> FootstepFunctions:
     t, h = ca.SX.sym("t"), ca.SX.sym("h")
     x = ca.SX.sym("x", 0)
@@ -121,14 +123,11 @@ def footsteps_parameter_vector(**overrides) -> np.ndarray:
     return np.concatenate(parts)
 
 
-_CACHE: dict[str, FootstepFunctions] = {}
 
 
 def footstep_decider_entity(prefix: str = "footsteps") -> Entity:
     """The ``footsteps`` entity: ports, parameters, state size (0) and kernel."""
-    if prefix not in _CACHE:
-        _CACHE[prefix] = build_functions(prefix)
-    f = _CACHE[prefix]
+    f = build_functions(prefix)
     return Entity(
         name=prefix,
         description="Footstep decider (paper 001 V): eq. 6 from the hand pose in the support-foot frame, "

@@ -55,6 +55,7 @@ gains at 0 make the entity a pass-through.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import casadi as ca
@@ -182,6 +183,7 @@ class StabilizerFunctions:
     output: ca.Function
 
 
+@functools.cache  # one casadi build per prefix and process
 def build_functions(prefix: str = "stabilizer") -> StabilizerFunctions:
     t, h = ca.SX.sym("t"), ca.SX.sym("h")
     x, u, p = ca.SX.sym("x", X.size), ca.SX.sym("u", U.size), ca.SX.sym("p", P.size)
@@ -192,14 +194,11 @@ def build_functions(prefix: str = "stabilizer") -> StabilizerFunctions:
     return StabilizerFunctions(init, step, output)
 
 
-_CACHE: dict[str, StabilizerFunctions] = {}
 
 
 def stabilizer_entity(prefix: str = "stabilizer") -> Entity:
     """The ``stabilizer`` entity: ports, parameters, state size and kernel."""
-    if prefix not in _CACHE:
-        _CACHE[prefix] = build_functions(prefix)
-    f = _CACHE[prefix]
+    f = build_functions(prefix)
     return Entity(
         name=prefix,
         description="Walking stabilizer (the role of HRP-2's, paper 001 II-A): foot force difference control, "

@@ -13,7 +13,7 @@ import numpy as np
 from ..preview import preview_gains
 from ...entity import CasadiKernel, Entity
 from .declaration import INPUTS, NPREVIEW, NQ, OUTPUTS, PARAMETERS, STATE, TIMES
-from .kernel import PatternGeneratorFunctions, build_functions
+from .kernel import build_functions
 
 
 def pg_parameter_values(**overrides) -> dict[str, np.ndarray]:
@@ -64,7 +64,6 @@ def pg_parameter_vector(**overrides) -> np.ndarray:
     return np.concatenate([values[prm.name] for prm in PARAMETERS])
 
 
-_CACHE: dict[str, PatternGeneratorFunctions] = {}
 
 
 def pattern_generator_entity(prefix: str = "pg") -> Entity:
@@ -72,9 +71,7 @@ def pattern_generator_entity(prefix: str = "pg") -> Entity:
     runs h / tick of them), and its ``parsecmd`` language is :func:`..parsecmd.pg_commands`."""
     from ..parsecmd import pg_commands
 
-    if prefix not in _CACHE:
-        _CACHE[prefix] = build_functions(prefix)
-    f = _CACHE[prefix]
+    f = build_functions(prefix)
     return Entity(
         name=prefix,
         description="Walking pattern generator after Morisawa (paper 001 III): analytical CoM/ZMP on a "

@@ -18,6 +18,7 @@ state between the initial feet.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import casadi as ca
@@ -103,6 +104,7 @@ class PatternGeneratorFunctions:
     solve7: ca.Function
 
 
+@functools.cache  # one casadi build per prefix and process
 def build_functions(prefix: str = "pg") -> PatternGeneratorFunctions:
     """Build the casadi Functions of the pattern generator (C names ``<prefix>_init`` ...)."""
     solve6, solve7 = build_solvers(prefix)
