@@ -85,6 +85,7 @@ class Generated:
     libraries: tuple[Path, ...]
     xml: dict[int, Path]  # version -> modelDescription.xml
     sources: dict[int, tuple[str, ...]]  # version -> the files of src/ it ships under sources/
+    headers: tuple[str, ...] = ()  # a C kernel's headers, copied under src/include/ and shipped as sources/include/
 
 
 def build_root() -> Path:
@@ -112,14 +113,17 @@ def compile_flags() -> str:
 
 def builder_sources() -> list[Path]:
     """Every file of the builder that shapes an FMU besides the spec itself: this module, the XML
-    generator (model_description), units, the entity model's module(s) and the runtime C.
+    generator (model_description), units, the documentation page, the entity model's module, cosot's
+    version and the runtime C.
 
     These are hashed into the fingerprint: editing any of them rebuilds every entity (no version
     number to bump by hand)."""
+    from .. import __name__ as package
     from ..models.entity import Entity
-    from . import model_description, units
+    from . import documentation, model_description, units
 
-    names = {__name__, model_description.__name__, units.__name__, Entity.__module__}
+    names = {__name__, model_description.__name__, units.__name__, documentation.__name__, Entity.__module__,
+             package}  # the package's __init__ holds the version the model descriptions carry
     files = {Path(sys.modules[n].__file__).resolve() for n in names}
     files.update(p.resolve() for p in RUNTIME.iterdir() if p.suffix in (".c", ".h"))
     return sorted(files)
@@ -356,6 +360,7 @@ def generate(spec: Entity, work: Path, fp: str) -> Generated:
     loose: list[str] = []
     includes = [f"-I{src}", f"-I{fmi_headers()}"]
     libraries: list[Path] = []
+    headers: list[str] = []
     if isinstance(spec.kernel, CasadiKernel):
         cg = ca.CodeGenerator(f"{spec.name}_kernel.c", {"with_header": True})
         for f in _kernel_functions(spec):
@@ -369,13 +374,19 @@ def generate(spec: Entity, work: Path, fp: str) -> Generated:
             strict.append(Path(path).name)
         includes += [f"-I{d}" for d in spec.kernel.include_dirs]
         libraries += [Path(lib) for lib in spec.kernel.libraries]
-    everything = sorted(p.name for p in src.iterdir())
+        for d in spec.kernel.include_dirs:  # so that sources/ alone rebuilds the binary
+            for h in sorted(Path(d).rglob("*.h")):
+                rel = Path("include") / h.relative_to(d)
+                (src / rel).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(h, src / rel)
+                headers.append(rel.as_posix())
+    everything = sorted(p.name for p in src.iterdir() if p.is_file())
     sources = {v: tuple(s for s in everything if s != API[5 - v]) for v in (2, 3)}
     xml_files = {2: xml / "fmi2.xml", 3: xml / "fmi3.xml"}
     xml_files[2].write_bytes(md.fmi2(spec, token, list(sources[2])))
     xml_files[3].write_bytes(md.fmi3(spec, token))
     return Generated(src=src, token=token, strict=tuple(strict), loose=tuple(loose), includes=tuple(includes),
-                     libraries=tuple(libraries), xml=xml_files, sources=sources)
+                     libraries=tuple(libraries), xml=xml_files, sources=sources, headers=tuple(headers))
 
 
 def compile_binaries(name: str, gen: Generated, obj: Path) -> dict[int, Path]:
@@ -416,6 +427,7 @@ def package(spec: Entity, version: int, target: Path, gen: Generated, binary: Pa
     import zipfile
 
     from . import model_description as md
+    from .documentation import index_html
 
     target.parent.mkdir(parents=True, exist_ok=True)
     sources = list(gen.sources[version])
@@ -424,11 +436,13 @@ def package(spec: Entity, version: int, target: Path, gen: Generated, binary: Pa
     entries[bin_dir + f"{spec.name}.so"] = binary.read_bytes()
     for lib in gen.libraries:
         entries[bin_dir + lib.name] = lib.read_bytes()
-    for name in sources:
+    for name in (*sources, *gen.headers):
         entries["sources/" + name] = (gen.src / name).read_bytes()
     for name in FMI_HEADERS[version]:
         entries["sources/" + name] = (fmi_headers() / name).read_bytes()
-    entries["sources/buildDescription.xml"] = md.build_description(spec, sources)
+    entries["sources/buildDescription.xml"] = md.build_description(spec, sources, include="include" if gen.headers
+                                                                    else None, libraries=gen.libraries)
+    entries["documentation/index.html"] = index_html(spec, version, md.identity(spec))
     for source, dest in spec.resources:
         source = Path(source)
         files = [source] if source.is_file() else sorted(p for p in source.rglob("*") if p.is_file())

@@ -18,6 +18,8 @@ from . import units
 from ..models.entity import Entity, Parameter, Port, output_dependencies
 
 GENERATOR = "cosot"
+AUTHOR = "the cosot developers"
+LICENSE = "BSD-3-Clause"
 LOG_CATEGORIES = (
     ("logStatusError", "errors: illegal calls, rejected values, kernel failures"),
     ("logStatusWarning", "warnings"),
@@ -63,8 +65,36 @@ def _fmt(value: float) -> str:
     return repr(float(value))
 
 
+def _items(spec: Entity):
+    return (*spec.inputs, *spec.outputs, *spec.parameters)
+
+
+def _units_used(spec: Entity) -> list[str]:
+    used = {item.unit for item in _items(spec) if item.unit}
+    used |= {u for item in _items(spec) if item.elements for u in item.elements.units if u}
+    return sorted(used)
+
+
+def _tool() -> str:
+    from .. import __version__
+
+    return f"{GENERATOR} {__version__}"
+
+
+def identity(spec: Entity) -> dict[str, str]:
+    """The model's metadata: who made it, its version, its license and the tool (FMI 2.0 and 3.0 alike)."""
+    from .. import __version__
+
+    return {"author": AUTHOR, "version": __version__, "license": LICENSE, "generationTool": _tool()}
+
+
+def type_name(unit: str) -> str:
+    """The FMI 3.0 Float64Type that carries ``unit`` (variables name it with declaredType)."""
+    return f"Float64[{unit}]"
+
+
 def _unit_definitions(root: ET.Element, spec: Entity) -> None:
-    used = sorted({item.unit for item in (*spec.inputs, *spec.outputs, *spec.parameters) if item.unit})
+    used = _units_used(spec)
     if not used:
         return
     defs = ET.SubElement(root, "UnitDefinitions")
@@ -74,8 +104,14 @@ def _unit_definitions(root: ET.Element, spec: Entity) -> None:
         ET.SubElement(unit, "BaseUnit", {b: str(e) for b, e in exps.items()})
 
 
-def _header(root: ET.Element, spec: Entity) -> None:
+def _header(root: ET.Element, spec: Entity, types: bool = False) -> None:
     _unit_definitions(root, spec)
+    if types:  # FMI 3.0: one Float64Type per unit that a whole variable has
+        used = sorted({item.unit for item in _items(spec) if item.unit})
+        if used:
+            defs = ET.SubElement(root, "TypeDefinitions")
+            for unit in used:
+                ET.SubElement(defs, "Float64Type", name=type_name(unit), unit=unit)
     cats = ET.SubElement(root, "LogCategories")
     for name, description in LOG_CATEGORIES:
         ET.SubElement(cats, "Category", name=name, description=description)
@@ -114,7 +150,7 @@ def fmi2(spec: Entity, guid: str, sources: list[str]) -> bytes:
         modelName=spec.name,
         guid=guid,
         description=spec.description,
-        generationTool=GENERATOR,
+        **identity(spec),
         variableNamingConvention="structured",
         numberOfEventIndicators="0",
     )
@@ -132,6 +168,9 @@ def fmi2(spec: Entity, guid: str, sources: list[str]) -> bytes:
         if name.endswith(".c"):
             ET.SubElement(files, "File", name=name)
     _header(root, spec)
+    if spec.step_multiple_of:  # cosot's annotation: the communication step must be a multiple of it
+        tool = ET.SubElement(ET.SubElement(root, "VendorAnnotations"), "Tool", name="cosot")
+        ET.SubElement(tool, "StepMultipleOf", parameter=spec.step_multiple_of)
     mv = ET.SubElement(root, "ModelVariables")
     index: dict[tuple[str, int], int] = {}  # (name, element) -> 1-based index in ModelVariables
     n = 0
@@ -142,15 +181,15 @@ def fmi2(spec: Entity, guid: str, sources: list[str]) -> bytes:
             index[(var.name, i)] = n
             name = var.name if var.size == 1 else f"{var.name}[{i + 1}]"
             sv = ET.SubElement(mv, "ScalarVariable", name=name, valueReference=str(var.vr + i))
-            if var.item.description:
-                sv.set("description", var.item.description)
+            if var.item.element_description(i):
+                sv.set("description", var.item.element_description(i))
             for key, value in _attrs(var).items():
                 sv.set(key, value)
             real = ET.SubElement(sv, "Real")
             if var.kind != "output":
                 real.set("start", _fmt(starts[i]))
-            if var.item.unit:
-                real.set("unit", var.item.unit)
+            if var.item.element_unit(i):  # each scalar its own unit: a wrench is N then N.m
+                real.set("unit", var.item.element_unit(i))
             if var.kind == "parameter":
                 for key, value in _range(var.item).items():
                     real.set(key, value)
@@ -177,7 +216,7 @@ def fmi3(spec: Entity, token_: str) -> bytes:
         modelName=spec.name,
         instantiationToken=token_,
         description=spec.description,
-        generationTool=GENERATOR,
+        **identity(spec),
         variableNamingConvention="structured",
     )
     ET.SubElement(
@@ -189,7 +228,7 @@ def fmi3(spec: Entity, token_: str) -> bytes:
         canSerializeFMUState="true",
         hasEventMode="true",
     )
-    _header(root, spec)
+    _header(root, spec, types=True)
     mv = ET.SubElement(root, "ModelVariables")
     ET.SubElement(
         mv,
@@ -204,13 +243,18 @@ def fmi3(spec: Entity, token_: str) -> bytes:
     for var in layout(spec):
         vrs[var.name] = var.vr
         attrs = {"name": var.name, "valueReference": str(var.vr)}
-        if var.item.description:
-            attrs["description"] = var.item.description
+        description = var.item.description
+        if var.item.elements:  # an array has one description: it lists its elements (and their units)
+            listed = ", ".join(f"{n} [{u}]" if u and not var.item.unit else n
+                               for n, u in zip(var.item.elements.names, var.item.elements.units))
+            description = f"{description}; elements: {listed}" if description else f"elements: {listed}"
+        if description:
+            attrs["description"] = description
         attrs.update(_attrs(var))
         if var.kind != "output":
             attrs["start"] = " ".join(_fmt(v) for v in var.item.start_values)
-        if var.item.unit:
-            attrs["unit"] = var.item.unit
+        if var.item.unit:  # through a type definition, which every FMI 3.0 importer reads
+            attrs["declaredType"] = type_name(var.item.unit)
         if var.kind == "parameter":
             attrs.update(_range(var.item))
         el = ET.SubElement(mv, "Float64", attrs)
@@ -226,18 +270,28 @@ def fmi3(spec: Entity, token_: str) -> bytes:
         ET.SubElement(ms, "Output", attrs)
     for port in spec.outputs:
         ET.SubElement(ms, "InitialUnknown", valueReference=str(vrs[port.name]))
+    if spec.step_multiple_of:  # cosot's annotation: the communication step must be a multiple of it
+        note = ET.SubElement(ET.SubElement(root, "Annotations"), "Annotation", type="cosot")
+        ET.SubElement(note, "StepMultipleOf", parameter=spec.step_multiple_of)
     return _serialize(root)
 
 
-def build_description(spec: Entity, sources: list[str]) -> bytes:
-    """sources/buildDescription.xml (FMI 3.0 layout; also shipped in FMI 2.0 FMUs)."""
+def build_description(spec: Entity, sources: list[str], include: str | None = None, libraries=()) -> bytes:
+    """sources/buildDescription.xml (FMI 3.0 layout; also shipped in FMI 2.0 FMUs): the C files, the include
+    folder (relative to sources/) of a C kernel's headers, and the libraries: libm and those shipped next to
+    the binary (linked with an rpath of $ORIGIN)."""
     root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
     conf = ET.SubElement(root, "BuildConfiguration", modelIdentifier=spec.name)
     fs = ET.SubElement(conf, "SourceFileSet", language="C99")
     for name in sources:
         if name.endswith(".c"):
             ET.SubElement(fs, "SourceFile", name=name)
+    if include:
+        ET.SubElement(fs, "IncludeDirectory", name=include)
     ET.SubElement(conf, "Library", name="m")
+    for lib in libraries:
+        ET.SubElement(conf, "Library", name=lib.name.removeprefix("lib").split(".so")[0], external="false",
+                      description=f"{lib.name}, shipped in binaries/ next to the FMU's library (rpath $ORIGIN)")
     return _serialize(root)
 
 

@@ -60,14 +60,55 @@ def _as_tuple(value: float | Sequence[float], size: int, what: str) -> tuple[flo
 
 
 @dataclass(frozen=True)
-class Port:
-    """An input or output vector: ``size`` elements of ``unit`` ("" for mixed units)."""
+class Elements:
+    """What each element of a vector is: a short name (a joint, "x", "qw") and its unit."""
+
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+
+    @classmethod
+    def uniform(cls, names: Sequence[str], unit: str) -> "Elements":
+        return cls(tuple(names), (unit,) * len(names))
+
+
+POSE = Elements(("x", "y", "z", "qw", "qx", "qy", "qz"), ("m",) * 3 + ("1",) * 4)
+"""A pose (DESIGN.md §4): position [m], then a unit quaternion scalar first."""
+TWIST = Elements(("vx", "vy", "vz", "wx", "wy", "wz"), ("m/s",) * 3 + ("rad/s",) * 3)
+"""A twist: linear velocity [m/s], then angular velocity [rad/s]."""
+WRENCH = Elements(("fx", "fy", "fz", "tx", "ty", "tz"), ("N",) * 3 + ("N.m",) * 3)
+"""A wrench: force [N], then torque [N m]."""
+DISPLACEMENT = Elements(("x", "y", "z", "rx", "ry", "rz"), ("m",) * 3 + ("rad",) * 3)
+"""A small 6D displacement: translation [m], then rotation vector [rad]."""
+FOOTPRINT = Elements(("x", "y", "theta"), ("m", "m", "rad"))
+"""A footprint on the ground: position [m] and yaw [rad]."""
+
+
+class _Described:
+    """Per-element unit and description, shared by ports and parameters."""
+
+    def element_unit(self, i: int) -> str:
+        """The unit of element ``i`` (0-based): its own when the vector's elements differ, else the vector's."""
+        return self.elements.units[i] if self.elements else self.unit
+
+    def element_description(self, i: int) -> str:
+        """The description of element ``i`` (0-based), naming the element when the vector says what it is."""
+        if not self.elements:
+            return self.description
+        return f"{self.description} [{self.elements.names[i]}]" if self.description else self.elements.names[i]
+
+
+@dataclass(frozen=True)
+class Port(_Described):
+    """An input or output vector: ``size`` elements of ``unit`` ("" for mixed units); ``elements`` says
+    what each element is and its unit."""
 
     name: str
     size: int = 1
     unit: str = ""
     description: str = ""
     start: float | Sequence[float] = 0.0
+    _: KW_ONLY
+    elements: Elements | None = None
 
     @property
     def start_values(self) -> tuple[float, ...]:
@@ -75,7 +116,7 @@ class Port:
 
 
 @dataclass(frozen=True)
-class Parameter:
+class Parameter(_Described):
     """A parameter vector; every element must lie in [min, max].
 
     ``tunable`` False: the value is fixed once initialization ends.
@@ -90,22 +131,25 @@ class Parameter:
     min: float = -math.inf
     max: float = math.inf
     tunable: bool = True
+    elements: Elements | None = None
 
     @property
     def start_values(self) -> tuple[float, ...]:
         return _as_tuple(self.start, self.size, f"parameter '{self.name}'")
 
 
-def port(name: str, size: int, unit: str, description: str, start: float | Sequence[float] = 0.0) -> Port:
+def port(name: str, size: int, unit: str, description: str, start: float | Sequence[float] = 0.0, *,
+         elements: Elements | None = None) -> Port:
     """A :class:`Port` with its start values frozen into a tuple."""
-    return Port(name, size, unit, description, _as_tuple(start, size, f"port '{name}'"))
+    return Port(name, size, unit, description, _as_tuple(start, size, f"port '{name}'"), elements=elements)
 
 
 def parameter(name: str, size: int, unit: str, description: str, start: float | Sequence[float],
-              lo: float = -math.inf, hi: float = math.inf, *, tunable: bool = True) -> Parameter:
+              lo: float = -math.inf, hi: float = math.inf, *, tunable: bool = True,
+              elements: Elements | None = None) -> Parameter:
     """A :class:`Parameter` valid in [lo, hi], its start values frozen into a tuple."""
     return Parameter(name, size, unit, description=description, start=_as_tuple(start, size, f"parameter '{name}'"),
-                     min=lo, max=hi, tunable=tunable)
+                     min=lo, max=hi, tunable=tunable, elements=elements)
 
 
 @dataclass(frozen=True)
@@ -162,8 +206,15 @@ class Entity:
     default_step: float = 0.005
     default_stop: float = 10.0
     resources: tuple[tuple[Path, str], ...] = ()
+    documentation: str = ""
+    """What the entity computes, with the equations and the paper they come from (plain text; the FMU's
+    documentation/index.html shows it): usually its module's docstring."""
     commands: Callable[[str], dict] | None = field(default=None, compare=False)
     extra: dict = field(default_factory=dict, compare=False, repr=False)
+    step_multiple_of: str | None = None
+    """A scalar parameter every communication step must be a whole multiple of (the plant's physics
+    ``timestep``): the FMU declares it in its model description (cosot's vendor annotation), so that the
+    orchestrator checks it at load; the kernel refuses such a step at doStep too."""
 
     def __post_init__(self) -> None:
         validate(self)
@@ -234,6 +285,11 @@ def validate(entity: Entity) -> None:
     where = f"entity '{entity.name}'"
     if not _NAME.match(entity.name):
         raise EntityError(f"{where}: the name must be a C identifier")
+    if entity.step_multiple_of is not None:
+        p = next((p for p in entity.parameters if p.name == entity.step_multiple_of), None)
+        if p is None or p.size != 1 or not p.min > 0:
+            raise EntityError(f"{where}: step_multiple_of '{entity.step_multiple_of}' must be a scalar parameter "
+                              "with min > 0")
     seen: set[str] = set()
     for group in (entity.inputs, entity.outputs, entity.parameters):
         for item in group:
@@ -245,6 +301,14 @@ def validate(entity: Entity) -> None:
             if item.size < 1:
                 raise EntityError(f"{where}: '{item.name}' has size {item.size}; sizes must be >= 1")
             item.start_values  # checks the count and finiteness
+            el = item.elements
+            if el is not None:
+                if len(el.names) != item.size or len(el.units) != item.size:
+                    raise EntityError(f"{where}: '{item.name}' has {item.size} elements but its elements name "
+                                      f"{len(el.names)} and give {len(el.units)} units")
+                if item.unit and set(el.units) != {item.unit}:
+                    raise EntityError(f"{where}: '{item.name}' has the unit '{item.unit}' but its elements have "
+                                      f"{sorted(set(el.units))}; leave the unit empty for mixed units")
     for p in entity.parameters:
         if not p.min <= p.max:
             raise EntityError(f"{where}: parameter '{p.name}' has min {p.min} > max {p.max}")

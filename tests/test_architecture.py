@@ -141,9 +141,11 @@ ALLOWED = {
 """folder -> the folders it may import (DESIGN.md §1: fmus -> models; the orchestrator never imports models/;
 reports/ reads run folders and imports nothing from orchestrator/)."""
 
-ORCHESTRATOR_TIES = {"cosot.orchestrator.cli", "cosot.orchestrator.demo"}
-"""The CLI ties building, running and reporting together: the only orchestrator modules importing fmus/ or
-reports/."""
+ORCHESTRATOR_TIES = {"cosot.orchestrator.cli", "cosot.orchestrator.demo", "cosot.orchestrator.postrun",
+                     "cosot.orchestrator.validate"}
+"""The modules that tie building, running and reporting together, the only orchestrator modules importing fmus/
+or reports/: the CLI, and what it shares with the Python API (the post-run steps, so that `run(out=...)` writes
+what `cosot run` writes) and the validation suite."""
 
 
 def test_imports_go_one_way():

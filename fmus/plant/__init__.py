@@ -63,4 +63,5 @@ def robot_spec(name: str = "robot", build_root: Path | None = None) -> Entity:
     include, libmujoco = mujoco_paths()
     e = plant.entity(model_dir, name)
     kernel = dataclasses.replace(e.kernel, sources=(HERE / "plant.c",), include_dirs=(include,), libraries=(libmujoco,))
-    return dataclasses.replace(e, kernel=kernel)
+    header = (HERE / "plant.c").read_text().split("*/", 1)[0].lstrip("/*").replace("\n *", "\n").strip()
+    return dataclasses.replace(e, kernel=kernel, documentation=f"{e.documentation}\n\nThe kernel (plant.c):\n\n{header}")

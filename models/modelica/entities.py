@@ -12,7 +12,8 @@ from pathlib import Path
 
 import casadi as ca
 
-from ..entity import CasadiKernel, Entity, Parameter, Port
+from .. import entity as el
+from ..entity import CasadiKernel, Elements, Entity, Parameter, Port
 from . import translate
 
 HERE = Path(__file__).resolve().parent
@@ -33,8 +34,11 @@ def rk4_step(ode: ca.Function, np_model: int) -> ca.Function:
 
 
 def entity_from_modelica(path, model: str, name: str, *, substep: float = 1e-3, default_step: float = 0.005,
-                         default_stop: float = 10.0) -> Entity:
-    """An entity from a Modelica model; ``substep`` [s] is the default internal step."""
+                         default_stop: float = 10.0, elements: dict[str, Elements] | None = None) -> Entity:
+    """An entity from a Modelica model; ``substep`` [s] is the default internal step; ``elements`` says what
+    the elements of the named vectors are (Modelica gives an array one unit); the documentation is the model's
+    own source."""
+    elements = elements or {}
     m = translate.load(path, model)
     np_model = sum(v.size for v in m.parameters)
     t, x = ca.SX.sym("t"), ca.SX.sym("x", sum(v.size for v in m.states))
@@ -52,26 +56,33 @@ def entity_from_modelica(path, model: str, name: str, *, substep: float = 1e-3, 
     return Entity(
         name=name,
         description=m.description or f"Modelica model {m.name}",
-        inputs=tuple(Port(v.name, v.size, v.unit, v.description, v.start) for v in m.inputs),
-        outputs=tuple(Port(v.name, v.size, v.unit, v.description) for v in m.outputs),
+        inputs=tuple(Port(v.name, v.size, v.unit, v.description, v.start, elements=elements.get(v.name))
+                     for v in m.inputs),
+        outputs=tuple(Port(v.name, v.size, v.unit, v.description, elements=elements.get(v.name)) for v in m.outputs),
         parameters=parameters,
         kernel=CasadiKernel(init, rk4_step(m.ode, np_model), output, substep="substep"),
         default_step=default_step,
         default_stop=default_stop,
+        documentation=f"Modelica model {m.name} ({Path(path).name}), translated by cosot through rumoca:\n\n"
+                      + Path(path).read_text(),
     )
 
 
 def admittance(name: str = "admittance") -> Entity:
     """The 6D admittance of paper 000 eq. 11 (Admittance.mo)."""
-    return entity_from_modelica(HERE / "Admittance.mo", "Admittance", name)
+    return entity_from_modelica(HERE / "Admittance.mo", "Admittance", name,
+                                elements={"wrench": el.WRENCH, "displacement": el.DISPLACEMENT, "velocity": el.TWIST})
 
 
 def human(name: str = "human") -> Entity:
     """A human leader's hand trajectory (HumanOperator.mo)."""
-    return entity_from_modelica(HERE / "HumanOperator.mo", "HumanOperator", name, default_stop=20.0)
+    return entity_from_modelica(HERE / "HumanOperator.mo", "HumanOperator", name, default_stop=20.0,
+                                elements={"hand_pose": el.POSE, "hand_twist": el.TWIST})
 
 
 def coupling(name: str = "coupling") -> Entity:
     """The soft wrist coupling of DESIGN.md §2 without the robot: the wrench a leader's hand exerts on a
     follower's hand through a spring-damper (WristCoupling.mo)."""
-    return entity_from_modelica(HERE / "WristCoupling.mo", "WristCoupling", name)
+    return entity_from_modelica(HERE / "WristCoupling.mo", "WristCoupling", name,
+                                elements={"leader_pose": el.POSE, "leader_twist": el.TWIST, "wrench": el.WRENCH,
+                                          "follower_displacement": el.DISPLACEMENT, "follower_velocity": el.TWIST})

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..entity import CKernel, Entity, Port, parameter
+from ..entity import POSE, TWIST, WRENCH, CKernel, Elements, Entity, Port, parameter
 from . import mjcf, talos
 
 SYMBOL = "cs_mujoco_plant"
@@ -48,30 +48,31 @@ def entity(model_dir: Path, name: str = "robot") -> Entity:
     kp = mjcf.per_joint(mjcf.DEFAULT_KP, names, "kp")
     kv = mjcf.per_joint(mjcf.DEFAULT_KV, names, "kv")
     left_hand, right_hand = _standing_hand_poses(model_dir, q0)
+    joints = Elements.uniform(talos.ACTUATED_JOINT_NAMES, "rad")
     pose = "pose, world frame: position (m) then unit quaternion (w, x, y, z)"
     wrench = "world axes, about the sensor: force (N) then torque (N.m)"
     inputs = (
-        Port("q_des", talos.NJ, "rad", "joint targets of the position servos (control_mode 0), pinocchio order", q0),
-        Port("tau", talos.NJ, "N.m", "joint torques (control_mode 1), pinocchio order", 0.0),
-        Port("hand_target_left", 7, "", f"the human's hand welded to the left hand: {pose}", left_hand),
-        Port("hand_target_right", 7, "", f"the human's hand welded to the right hand: {pose}", right_hand),
+        Port("q_des", talos.NJ, "rad", "joint targets of the position servos (control_mode 0), pinocchio order", q0, elements=joints),
+        Port("tau", talos.NJ, "N.m", "joint torques (control_mode 1), pinocchio order", 0.0, elements=Elements.uniform(talos.ACTUATED_JOINT_NAMES, "N.m")),
+        Port("hand_target_left", 7, "", f"the human's hand welded to the left hand: {pose}", left_hand, elements=POSE),
+        Port("hand_target_right", 7, "", f"the human's hand welded to the right hand: {pose}", right_hand, elements=POSE),
         Port("push_force", 3, "N", "external force on the base at its centre of mass, world frame", 0.0),
     )
     outputs = (
-        Port("base_pose", 7, "", f"base (waist) {pose}"),
-        Port("base_twist", 6, "", "base twist, world axes: linear (m/s) then angular (rad/s)"),
-        Port("q", talos.NJ, "rad", "joint positions, pinocchio order"),
-        Port("v", talos.NJ, "rad/s", "joint velocities, pinocchio order"),
+        Port("base_pose", 7, "", f"base (waist) {pose}", elements=POSE),
+        Port("base_twist", 6, "", "base twist, world axes: linear (m/s) then angular (rad/s)", elements=TWIST),
+        Port("q", talos.NJ, "rad", "joint positions, pinocchio order", elements=joints),
+        Port("v", talos.NJ, "rad/s", "joint velocities, pinocchio order", elements=Elements.uniform(talos.ACTUATED_JOINT_NAMES, "rad/s")),
         Port("com", 3, "m", "centre of mass of the robot, world frame"),
         Port("zmp", 2, "m", "ZMP on the ground from the ankle force/torque sensors (CoM projection without contact)"),
-        Port("left_foot_wrench", 6, "", f"what the ground applies to the robot through the left sole, {wrench}"),
-        Port("right_foot_wrench", 6, "", f"what the ground applies through the right sole, {wrench}"),
-        Port("left_wrist_wrench", 6, "", f"left wrist sensor, gravity-compensated for the gripper, {wrench}"),
-        Port("right_wrist_wrench", 6, "", f"right wrist sensor, gravity-compensated for the gripper, {wrench}"),
-        Port("left_hand_pose", 7, "", f"left hand (gripper base) {pose}"),
-        Port("right_hand_pose", 7, "", f"right hand (gripper base) {pose}"),
-        Port("left_foot_pose", 7, "", f"left sole {pose}"),
-        Port("right_foot_pose", 7, "", f"right sole {pose}"),
+        Port("left_foot_wrench", 6, "", f"what the ground applies to the robot through the left sole, {wrench}", elements=WRENCH),
+        Port("right_foot_wrench", 6, "", f"what the ground applies through the right sole, {wrench}", elements=WRENCH),
+        Port("left_wrist_wrench", 6, "", f"left wrist sensor, gravity-compensated for the gripper, {wrench}", elements=WRENCH),
+        Port("right_wrist_wrench", 6, "", f"right wrist sensor, gravity-compensated for the gripper, {wrench}", elements=WRENCH),
+        Port("left_hand_pose", 7, "", f"left hand (gripper base) {pose}", elements=POSE),
+        Port("right_hand_pose", 7, "", f"right hand (gripper base) {pose}", elements=POSE),
+        Port("left_foot_pose", 7, "", f"left sole {pose}", elements=POSE),
+        Port("right_foot_pose", 7, "", f"right sole {pose}", elements=POSE),
         Port("contacts", 2, "1", "1 where the sole carries more than contact_threshold (left, right)"),
         Port("fallen", 1, "1", "1 once the base is lower than fallen_height"),
     )
@@ -81,9 +82,9 @@ def entity(model_dir: Path, name: str = "robot") -> Entity:
         parameter("ground", 1, "1", "1: the floor collides, 0: no ground", 1.0, 0.0, 1.0, tunable=False),
         parameter("timestep", 1, "s", "physics time step; doStep runs h / timestep steps", 1e-3, 1e-5, 0.01, tunable=False),
         parameter("integrator", 1, "1", "0: implicitfast (stiff servos, contacts), 1: RK4 (accurate free-floating motion)", 0.0, 0.0, 1.0, tunable=False),
-        parameter("kp", talos.NJ, "N.m/rad", "position servo stiffness per joint", kp, 0.0, 1e6),
-        parameter("kv", talos.NJ, "N.m.s/rad", "position servo damping per joint", kv, 0.0, 1e5),
-        parameter("q0", talos.NJ, "rad", "initial joint positions (default: half-sitting)", q0, -np.pi, np.pi, tunable=False),
+        parameter("kp", talos.NJ, "N.m/rad", "position servo stiffness per joint", kp, 0.0, 1e6, elements=Elements.uniform(talos.ACTUATED_JOINT_NAMES, "N.m/rad")),
+        parameter("kv", talos.NJ, "N.m.s/rad", "position servo damping per joint", kv, 0.0, 1e5, elements=Elements.uniform(talos.ACTUATED_JOINT_NAMES, "N.m.s/rad")),
+        parameter("q0", talos.NJ, "rad", "initial joint positions (default: half-sitting)", q0, -np.pi, np.pi, tunable=False, elements=joints),
         parameter("base_xy", 2, "m", "initial base position on the ground", 0.0, -1e3, 1e3, tunable=False),
         parameter("settle_time", 1, "s", "physics time the robot settles in its initial posture before the run starts (0: none)", 2.0, 0.0, 60.0, tunable=False),
         parameter("hand_coupling", 2, "1", "1: the human's hand is welded (left, right)", 0.0, 0.0, 1.0),
@@ -95,6 +96,8 @@ def entity(model_dir: Path, name: str = "robot") -> Entity:
         description=f"Talos (example-robot-data talos_reduced, {talos.NJ} joints + free flyer) simulated by MuJoCo",
         inputs=inputs, outputs=outputs, parameters=parameters,
         kernel=CKernel(SYMBOL),
+        step_multiple_of="timestep",  # doStep runs h / timestep whole physics steps
         default_step=0.005, default_stop=2.0,
         resources=((model_dir, "talos"),),
+        documentation=__doc__,
     )

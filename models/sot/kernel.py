@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import casadi as cs
 import numpy as np
 
-from ..entity import CasadiKernel, Entity, Layout, parameter, port
+from ..entity import POSE, TWIST, CasadiKernel, Elements, Entity, Layout, parameter, port
 from ..robot import so3
 from .integrate import integrate_base, integrate_joints
 from .stack import INPUT, PARAMETER, StackOfTasks
@@ -57,6 +57,8 @@ class RobotData:
     """[nv - 6] joint upper limits [rad]"""
     velocity: np.ndarray
     """[nv - 6] joint speed limits [rad/s]"""
+    joint_names: tuple[str, ...] = ()
+    """[nv - 6] the joints' names, for the ports' per-element descriptions (none: unnamed)"""
 
 
 def scale_to_limits(dq: cs.SX, limits: cs.SX, enabled: cs.SX) -> cs.SX:
@@ -92,22 +94,35 @@ def build_entity(stack: StackOfTasks, robot_data: RobotData, prefix: str = "sot"
     tasks = stack.task_names
     n_tasks = len(tasks)
 
+    def joints(unit: str) -> Elements | None:
+        return Elements.uniform(robot_data.joint_names, unit) if len(robot_data.joint_names) == nj else None
+
+    def source_elements(src) -> Elements | None:  # poses and twists of the references
+        if src.size == 7 and not src.unit:
+            return POSE
+        if src.size == 6 and not src.unit and src.name.endswith("_vel"):
+            return TWIST
+        return joints(src.unit) if src.size == nj else None
+
+    velocity = Elements(TWIST.names + tuple(robot_data.joint_names), TWIST.units + ("rad/s",) * nj) \
+        if len(robot_data.joint_names) == nj else None
+
     inputs = [
         port("base_pose", 7, "", "measured base (waist) pose in the world: position [m] then unit quaternion "
-             "(w, x, y, z)", _pose_wxyz(q0)),
-        port("q", nj, "rad", "measured joint angles, pinocchio order", q0[7:]),
+             "(w, x, y, z)", _pose_wxyz(q0), elements=POSE),
+        port("q", nj, "rad", "measured joint angles, pinocchio order", q0[7:], elements=joints("rad")),
     ]
     for src in stack.sources(INPUT):
-        inputs.append(port(src.name, src.size, src.unit, src.description, src.start))
+        inputs.append(port(src.name, src.size, src.unit, src.description, src.start, elements=source_elements(src)))
     for name in tasks:
         inputs.append(port(f"{name}_active", 1, "1", f"1: task {name} is in the stack, 0: dropped", 1.0))
 
     outputs = (
-        port("q_des", nj, "rad", "commanded joint angles (the integrated command of the last tick)", q0[7:]),
+        port("q_des", nj, "rad", "commanded joint angles (the integrated command of the last tick)", q0[7:], elements=joints("rad")),
         port("base_pose_des", 7, "", "base pose the command moves to: position [m], quaternion (w, x, y, z)",
-             _pose_wxyz(q0)),
+             _pose_wxyz(q0), elements=POSE),
         port("dq", nv, "", "joint velocity of the last tick: base twist in the base frame [m/s, rad/s], "
-             "then joint rates [rad/s]"),
+             "then joint rates [rad/s]", elements=velocity),
         port("task_errors", n_tasks, "", "norm of each task's error |e_i| (mixed units), priority order"),
         port("error", stack.error_size, "", "stacked task errors e (each feature's unit)"),
     )
@@ -124,11 +139,11 @@ def build_entity(stack: StackOfTasks, robot_data: RobotData, prefix: str = "sot"
         parameter("scale_to_velocity_limits", 1, "1", "1: scale dq down (all of it, one factor) when a joint "
                   "rate would exceed its limit", 1.0, 0.0, 1.0),
         parameter("velocity_limits", nj, "rad/s", "joint speed limits for the scaling", robot_data.velocity,
-                  1e-6, 1e3),
-        parameter("joint_lower", nj, "rad", "lower joint limits for the clamp", robot_data.lower),
-        parameter("joint_upper", nj, "rad", "upper joint limits for the clamp", robot_data.upper),
-        parameter("q_init", nj, "rad", "commanded joints before the first tick", q0[7:]),
-        parameter("base_pose_init", 7, "", "base_pose_des before the first tick", _pose_wxyz(q0)),
+                  1e-6, 1e3, elements=joints("rad/s")),
+        parameter("joint_lower", nj, "rad", "lower joint limits for the clamp", robot_data.lower, elements=joints("rad")),
+        parameter("joint_upper", nj, "rad", "upper joint limits for the clamp", robot_data.upper, elements=joints("rad")),
+        parameter("q_init", nj, "rad", "commanded joints before the first tick", q0[7:], elements=joints("rad")),
+        parameter("base_pose_init", 7, "", "base_pose_des before the first tick", _pose_wxyz(q0), elements=POSE),
     ]
     for st in stack.tasks:
         params.append(parameter(f"{st.task.name}_gain", 1, "1/s", f"lambda of task {st.task.name} (eq. 3)",
@@ -138,7 +153,8 @@ def build_entity(stack: StackOfTasks, robot_data: RobotData, prefix: str = "sot"
             params.append(parameter(f"{st.task.name}_damping", 1, "", f"mu of task {st.task.name}'s own "
                                     "pseudo-inverse, instead of damping", st.task.damping, 0.0, 10.0))
     for src in stack.sources(PARAMETER):
-        params.append(parameter(src.name, src.size, src.unit, src.description, src.start))
+        params.append(parameter(src.name, src.size, src.unit, src.description, src.start,
+                                elements=source_elements(src)))
 
     U = Layout([(pt.name, pt.size, pt.description) for pt in inputs])
     Y = Layout([(pt.name, pt.size, pt.description) for pt in outputs])
@@ -188,6 +204,14 @@ def build_entity(stack: StackOfTasks, robot_data: RobotData, prefix: str = "sot"
         description=stack.description or f"Stack of tasks '{stack.name}' (paper 000 eq. 8-9)",
         inputs=tuple(inputs), outputs=outputs, parameters=tuple(params),
         kernel=CasadiKernel(init, step, output), default_step=default_step,
+        documentation=_documentation(stack),
         extra={"functions": SotFunctions(init, step, output, control), "stack": stack,
                "state_layout": X, "input_layout": U, "output_layout": Y, "parameter_layout": P},
     )
+
+
+def _documentation(stack: StackOfTasks) -> str:
+    """The entity's documentation: its tasks in priority order, the tick (this module) and the hierarchy."""
+    from . import hierarchy
+
+    return "\n\n".join([stack.describe(), __doc__.strip(), hierarchy.__doc__.strip()])

@@ -144,7 +144,8 @@ def _talos():
     from ..robot import symbolic, talos
 
     limits = talos.joint_limits()
-    return symbolic.talos(), RobotData(talos.half_sitting(), limits.lower, limits.upper, limits.velocity)
+    return symbolic.talos(), RobotData(talos.half_sitting(), limits.lower, limits.upper, limits.velocity,
+                                       talos.ACTUATED_JOINT_NAMES)
 
 
 def load_stack(path: str | Path) -> tuple[StackOfTasks, RobotData, float]:

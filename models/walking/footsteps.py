@@ -25,27 +25,27 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..entity import CasadiKernel, Entity, Layout, parameter, port
+from ..entity import FOOTPRINT, POSE, CasadiKernel, Entity, Layout, parameter, port
 from ..robot import talos
 from .pose import frame_inverse, frame_mul, frame_to_footprint, quaternion_matrix
 from .safe_area import DEFAULT_POLYGON_RIGHT, DEFAULT_THETA_RIGHT, NVERT, check_polygon, clip
 
 INPUTS = (
-    port("hand_pose", 7, "", "hand pose in the world: position [m], unit quaternion (w, x, y, z)", (0, 0, 0, 1, 0, 0, 0)),
-    port("left_foot", 7, "", "left sole pose in the world", (0, 0, 0, 1, 0, 0, 0)),
-    port("right_foot", 7, "", "right sole pose in the world", (0, 0, 0, 1, 0, 0, 0)),
+    port("hand_pose", 7, "", "hand pose in the world: position [m], unit quaternion (w, x, y, z)", (0, 0, 0, 1, 0, 0, 0), elements=POSE),
+    port("left_foot", 7, "", "left sole pose in the world", (0, 0, 0, 1, 0, 0, 0), elements=POSE),
+    port("right_foot", 7, "", "right sole pose in the world", (0, 0, 0, 1, 0, 0, 0), elements=POSE),
     port("support_phase", 1, "1", "0 double support, 1 left foot support, 2 right foot support"),
     port("step_begin", 1, "1", "1 on the tick a step begins (the pattern generator's step_begin)"),
 )
 OUTPUTS = (
-    port("next_footprint", 3, "", "next footprint (x [m], y [m], theta [rad]) of the swing foot relative to the support foot"),
+    port("next_footprint", 3, "", "next footprint (x [m], y [m], theta [rad]) of the swing foot relative to the support foot", elements=FOOTPRINT),
     port("step_request", 1, "1", "1 on a decision tick"),
 )
 PARAMETERS = (
     parameter("hand_rest_in_left", 7, "", "hand rest pose Rh_r^lf in the left sole frame (position [m], quaternion)",
-              talos.RIGHT_HAND_REST_IN_LEFT_SOLE, -10.0, 10.0),
+              talos.RIGHT_HAND_REST_IN_LEFT_SOLE, -10.0, 10.0, elements=POSE),
     parameter("hand_rest_in_right", 7, "", "hand rest pose Rh_r^rf in the right sole frame", talos.RIGHT_HAND_REST_IN_RIGHT_SOLE,
-              -10.0, 10.0),
+              -10.0, 10.0, elements=POSE),
     parameter("safe_area", 2 * NVERT, "m", "SafeArea polygon (x, y pairs, counter-clockwise) of the right foot "
               "relative to the left support foot; mirrored for the left foot",
               np.ravel(DEFAULT_POLYGON_RIGHT), -2.0, 2.0),
@@ -134,4 +134,5 @@ def footstep_decider_entity(prefix: str = "footsteps") -> Entity:
                     "clipped into the SafeArea.",
         inputs=INPUTS, outputs=OUTPUTS, parameters=PARAMETERS,
         kernel=CasadiKernel(f.init, f.step, f.output),
+        documentation=__doc__,
     )

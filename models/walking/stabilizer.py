@@ -60,6 +60,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from .. import entity as el
 from ..entity import CasadiKernel, Entity, Layout, parameter, port
 from ..robot import so3
 
@@ -71,21 +72,21 @@ INPUTS = (
     port("com_ref", 3, "m", "CoM reference (the pattern generator's com)"),
     port("com_vel_ref", 3, "m/s", "CoM velocity reference (the pattern generator's com_vel)"),
     port("zmp_ref", 2, "m", "ZMP reference (the pattern generator's zmp_ref)"),
-    port("left_foot_ref", 7, "", f"left sole reference, {POSE}", IDENTITY),
-    port("right_foot_ref", 7, "", f"right sole reference, {POSE}", IDENTITY),
+    port("left_foot_ref", 7, "", f"left sole reference, {POSE}", IDENTITY, elements=el.POSE),
+    port("right_foot_ref", 7, "", f"right sole reference, {POSE}", IDENTITY, elements=el.POSE),
     port("zmp", 2, "m", "measured ZMP (the robot's zmp)"),
-    port("left_foot_wrench", 6, "", f"measured left ankle wrench, {WRENCH}"),
-    port("right_foot_wrench", 6, "", f"measured right ankle wrench, {WRENCH}"),
+    port("left_foot_wrench", 6, "", f"measured left ankle wrench, {WRENCH}", elements=el.WRENCH),
+    port("right_foot_wrench", 6, "", f"measured right ankle wrench, {WRENCH}", elements=el.WRENCH),
 )
 
 OUTPUTS = (
     port("com_cmd", 3, "m", "CoM reference for the SoT: com_ref + dc"),
     port("com_vel_cmd", 3, "m/s", "CoM velocity reference for the SoT: com_vel_ref + d(dc)/dt"),
-    port("left_foot_cmd", 7, "", f"left sole reference for the SoT (raised by dz / 2), {POSE}"),
-    port("right_foot_cmd", 7, "", f"right sole reference for the SoT (lowered by dz / 2), {POSE}"),
+    port("left_foot_cmd", 7, "", f"left sole reference for the SoT (raised by dz / 2), {POSE}", elements=el.POSE),
+    port("right_foot_cmd", 7, "", f"right sole reference for the SoT (lowered by dz / 2), {POSE}", elements=el.POSE),
     port("left_foot_vel_cmd", 6, "", "left sole reference twist, world axes: linear [m/s] then angular "
-         "[rad/s] (left_foot_ref's change over the last step)"),
-    port("right_foot_vel_cmd", 6, "", "right sole reference twist, world axes (as left_foot_vel_cmd)"),
+         "[rad/s] (left_foot_ref's change over the last step)", elements=el.TWIST),
+    port("right_foot_vel_cmd", 6, "", "right sole reference twist, world axes (as left_foot_vel_cmd)", elements=el.TWIST),
     port("com_offset", 2, "m", "dc, the CoM shift of the ZMP feedback (x, y)"),
     port("height_difference", 1, "m", "dz, the force difference control's height of the left sole "
          "reference relative to the right one"),
@@ -205,4 +206,5 @@ def stabilizer_entity(prefix: str = "stabilizer") -> Entity:
                     "ZMP feedback on the CoM reference, feet reference twists.",
         inputs=INPUTS, outputs=OUTPUTS, parameters=PARAMETERS,
         kernel=CasadiKernel(f.init, f.step, f.output),
+        documentation=__doc__,
     )

@@ -9,7 +9,7 @@ build. The equations that use these quantities are in the sibling modules.
 
 from __future__ import annotations
 
-from ...entity import Layout, parameter, port
+from ...entity import FOOTPRINT, POSE, Layout, parameter, port
 from ...robot import talos
 from .. import lipm
 from ..preview import NMOMENTS, preview_gains
@@ -51,10 +51,10 @@ STATE = Layout([
 ])
 
 INPUTS = (
-    port("next_footprint", 3, "", "next footprint (x [m], y [m], theta [rad]) relative to its support foot"),
+    port("next_footprint", 3, "", "next footprint (x [m], y [m], theta [rad]) relative to its support foot", elements=FOOTPRINT),
     port("step_request", 1, "1", "1: take next_footprint (rising edge at any tick, or held at a step boundary)"),
     port("modify_request", 1, "1", "rising edge: move the landing of the swinging foot to modified_footprint"),
-    port("modified_footprint", 3, "", "new landing (x [m], y [m], theta [rad]) relative to the support foot"),
+    port("modified_footprint", 3, "", "new landing (x [m], y [m], theta [rad]) relative to the support foot", elements=FOOTPRINT),
     port("stop_request", 1, "1", "1 at a step boundary: finish the planned steps and stop"),
 )
 
@@ -64,8 +64,8 @@ OUTPUTS = (
     port("com_acc", 3, "m/s2", "CoM acceleration reference"),
     port("zmp_ref", 2, "m", "ZMP reference on the ground (polynomial ZMP + orthogonal correction)"),
     port("zmp_ideal", 2, "m", "ideal ZMP: foot centres joined by cubics, without the window's deviation"),
-    port("left_foot_ref", 7, "", "left sole pose: position [m] then unit quaternion (w, x, y, z)", (0, 0, 0, 1, 0, 0, 0)),
-    port("right_foot_ref", 7, "", "right sole pose: position [m] then unit quaternion (w, x, y, z)", (0, 0, 0, 1, 0, 0, 0)),
+    port("left_foot_ref", 7, "", "left sole pose: position [m] then unit quaternion (w, x, y, z)", (0, 0, 0, 1, 0, 0, 0), elements=POSE),
+    port("right_foot_ref", 7, "", "right sole pose: position [m] then unit quaternion (w, x, y, z)", (0, 0, 0, 1, 0, 0, 0), elements=POSE),
     port("support_phase", 1, "1", "0 double support or standing, 1 left foot support, 2 right foot support"),
     port("step_begin", 1, "1", "1 on the tick a step boundary takes the next footprint"),
     port("time_shift", 1, "s", "time shift applied to the current single support by the last modification"),
@@ -87,9 +87,9 @@ def _default_parameters():
         parameter("step_height", 1, "m", "swing foot apex height", 0.05, 0.0, 0.5),
         parameter("step_width", 1, "m", "lateral distance of a step on the spot", 2 * TALOS_FEET_Y, 0.0, 1.0),
         parameter("left_foot_initial", 7, "", "initial left sole pose (position [m], quaternion w, x, y, z)",
-                  (0.0, TALOS_FEET_Y, 0.0, 1.0, 0.0, 0.0, 0.0), -100.0, 100.0),
+                  (0.0, TALOS_FEET_Y, 0.0, 1.0, 0.0, 0.0, 0.0), -100.0, 100.0, elements=POSE),
         parameter("right_foot_initial", 7, "", "initial right sole pose (position [m], quaternion w, x, y, z)",
-                  (0.0, -TALOS_FEET_Y, 0.0, 1.0, 0.0, 0.0, 0.0), -100.0, 100.0),
+                  (0.0, -TALOS_FEET_Y, 0.0, 1.0, 0.0, 0.0, 0.0), -100.0, 100.0, elements=POSE),
         parameter("sole_size", 2, "m", "sole length and width (the support polygon; not used by the trajectories)",
                   TALOS_SOLE_SIZE, 0.0, 1.0),
         parameter("tick", 1, "s", "control period; the step size h must equal it", 0.005, 1e-4, 0.1),

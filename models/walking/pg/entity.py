@@ -79,7 +79,16 @@ def pattern_generator_entity(prefix: str = "pg") -> Entity:
                     "correction by preview control, swing-foot trajectories.",
         inputs=INPUTS, outputs=OUTPUTS, parameters=PARAMETERS,
         kernel=CasadiKernel(f.init, f.step, f.output, substep="tick"),
+        documentation=_documentation(),
         default_stop=12.0,
         commands=pg_commands,
         extra={"functions": f, "state_layout": STATE},
     )
+
+
+def _documentation() -> str:
+    """The pattern generator's documentation: the package's overview and each concept's module docstring."""
+    from . import correction, modification, steps, swing, window
+    from .. import pg
+
+    return "\n\n".join(m.__doc__.strip() for m in (pg, window, steps, modification, correction, swing))
