@@ -1,11 +1,12 @@
-# cosot: `make demo` runs the main job, `make test` the test suite. Both set up
+# cosot: `make demo` runs the main job, `make test` the test suite, `make validate` the
+# validation suite (runs/validate/index.html). They set up
 # everything they need (a virtual environment in .venv, the FMUs in fmus/build).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 INSTALLED := $(VENV)/.installed
 
-.PHONY: all install build demo test bench clean distclean
+.PHONY: all install build demo test bench validate clean distclean
 
 all: demo
 
@@ -27,6 +28,9 @@ demo: build
 
 test: build
 	$(BIN)/python -m pytest -q
+
+validate: build
+	$(BIN)/cosot validate --out runs/validate
 
 bench: build
 	$(BIN)/python -m pip install --quiet cmeel-eigen==3.4.1

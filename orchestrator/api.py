@@ -75,16 +75,23 @@ class LoadedSystem:
         return LoadedSystem(s, self.command_parsers)
 
     def run(self, out: str | Path | None = None, *, progress: bool = False, init_cache: bool | None = None,
-            **overrides) -> RunResult:
+            reports: str = "wait", **overrides) -> RunResult:
         """Run; with ``out`` a run folder is written (traces, config copy, summary.json, .rrd).
 
         ``init_cache``: restore expensive initializations (the plant's settling) made before with the same
         values from the initialization-state cache (orchestrator/init_cache.py); None: on unless the
         environment has ``COSOT_INIT_CACHE=0``. ``summary["init_cache"]`` says, per cached component,
         whether it was a "hit" or a "miss".
+
+        ``reports``: with ``out``, what follows the run (orchestrator/postrun.py, the same steps as `cosot
+        run`): the walking figures into summary.json, graph.dot, then recording.rrd, scene.rrd, report.html
+        and figures/ from a separate process, waited for ("wait"), not waited for ("background"; done when
+        ``reports.json`` exists) or not started ("none"); ``result.reports`` is (that process, its files).
         """
         system = self.with_overrides(**overrides).system if overrides else self.system
-        plan = build_plan(system.copy(), build_root(), self.command_parsers)
+        planned = system.copy()
+        rerun, planned.record.rerun = planned.record.rerun, False  # recording.rrd: from the traces, after the run
+        plan = build_plan(planned, build_root(), self.command_parsers)
         master = Master(plan)
         master.init_cache = init_cache
         folder = Path(out) if out is not None else None
@@ -98,6 +105,9 @@ class LoadedSystem:
         result.summary["init_cache"] = getattr(master, "init_cache_outcome", {})
         if folder is not None:
             write_summary(folder, result.summary)
+            from .postrun import finish_run_folder
+
+            result.reports = finish_run_folder(folder, result, plan, rerun=rerun, mode=reports)
         return result
 
 

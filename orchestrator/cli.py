@@ -89,9 +89,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if not args.no_build:
             _build_entities(system.system)
         out = Path(args.out) if args.out else default_run_folder(system.name)
-        rerun = system.system.record.rerun
-        system.system.record.rerun = False  # recording.rrd: after the run, from the traces, in the background
-        result = system.run(out, progress=True)
+        # the post-run steps (orchestrator/postrun.py): walking figures, then recording.rrd, scene.rrd and
+        # report.html from a detached process
+        result = system.run(out, progress=True, reports="wait" if args.wait else "background")
     except ConfigError as exc:
         print(f"cosot run: {exc}", file=sys.stderr)
         return 2
@@ -101,34 +101,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"(real-time factor {s['real_time_factor']:.1f}), master {s['wall_time_master']:.3f} s")
     for name, wall in s["wall_time_per_component"].items():
         print(f"  {name:<16} {wall:.3f} s")
-    from ..reports.walking import walking_figures
-
-    walking = walking_figures(result.time, result.traces)
+    walking = result.summary.get("walking")
     if walking is not None:
-        import json
-
-        result.summary["walking"] = walking
-        (out / "summary.json").write_text(json.dumps(result.summary, indent=2, default=str) + "\n")
         print(f"  walking: {walking['steps_taken']} steps, fell: {walking['fell']}, ZMP RMS error "
               f"x {1e3 * walking['zmp_rms_x']:.1f} mm, y {1e3 * walking['zmp_rms_y']:.1f} mm, worst footprint "
               f"{1e3 * walking['worst_footprint_error']:.1f} mm / {walking['worst_footprint_yaw_error']:.3f} rad"
               + (f", ZMP at least {1e3 * walking['zmp_margin_min']:.1f} mm inside the support polygon"
                  if walking.get("zmp_margin_min") is not None else ""))
     print(f"run folder: {out}")
-    if rerun and any((out / f"traces.{ext}").exists() for ext in ("parquet", "csv")):
-        from ..reports.background import MARKER, start
-        from ..reports.scene import scene_components
+    process, paths = getattr(result, "reports", (None, []))
+    if process is not None:
+        from ..reports.background import MARKER
 
-        scene = (out / "traces.parquet").exists() and len(result.time) >= 2 and \
-            any(scene_components(["time", *result.traces]))
-        process = start(out, s["system"], recording=True, scene=scene)
-        paths = [out / "recording.rrd"] + ([out / "scene.rrd"] if scene else [])
-        if args.wait:
-            process.wait()
-            paths = [p for p in paths if p.exists()]
-        files = " ".join(str(p) for p in paths)
-        when = "" if args.wait else f"written in the background, done when {out / MARKER} exists; "
-        print(f"rerun recording: {files}  ({when}open with: rerun {files})")
+        rrd = " ".join(str(p) for p in paths if p.suffix == ".rrd")
+        when = "" if args.wait else f" (written in the background, done when {out / MARKER} exists)"
+        print(f"report: {out / 'report.html'}{when}")
+        if rrd:
+            print(f"rerun recording: {rrd}  (open with: rerun {rrd})")
     if result.error is not None:
         print(f"cosot run: {result.error}", file=sys.stderr)
         return 130 if result.status == "interrupted" else 1
@@ -206,6 +195,35 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    """The run folder's report.html (reports/report.py), from the folder alone."""
+    folder = Path(args.run_dir)
+    if not (folder / "summary.json").exists():
+        print(f"cosot report: {folder}: not a run folder (no summary.json)", file=sys.stderr)
+        return 2
+    from ..reports.report import write_report
+
+    print(f"wrote {write_report(folder, args.output)}")
+    return 0
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    """The validation suite (orchestrator/validate.py): real runs, one table, exit 1 if a row fails."""
+    from .validate import run_validation
+
+    only = [n.strip() for item in args.only or [] for n in item.split(",") if n.strip()] or None
+    try:
+        rows, index = run_validation(Path(args.out), only)
+    except KeyError as exc:
+        print(f"cosot validate: {exc.args[0]}", file=sys.stderr)
+        return 2
+    for r in rows:
+        print(f"  {'pass' if r.passed else 'FAIL'}  {r.figure}: {r.cosot}  [{r.threshold}]")
+    failed = sum(not r.passed for r in rows)
+    print(f"{len(rows) - failed}/{len(rows)} rows pass; wrote {index}")
+    return 1 if failed else 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
@@ -254,6 +272,18 @@ def parser() -> argparse.ArgumentParser:
     e.add_argument("output", help="the .ssp to write")
     e.add_argument("--no-build", action="store_true", help="do not (re)build cosot's FMUs first")
     e.set_defaults(run=_cmd_export_ssp)
+
+    rp = sub.add_parser("report", help="write a run folder's self-contained report.html")
+    rp.add_argument("run_dir", help="a run folder (cosot run --out)")
+    rp.add_argument("-o", "--output", help="the HTML file to write (default: RUN_DIR/report.html)")
+    rp.set_defaults(run=_cmd_report)
+
+    v = sub.add_parser("validate", help="run the validation suite: the papers' figures beside cosot's (index.html)")
+    v.add_argument("--out", default="runs/validate", help="output folder (default: runs/validate)")
+    v.add_argument("--only", action="append", metavar="NAME",
+                   help="run only these parts (repeatable or comma-separated): fig2, fig3, zmp, task_switch, "
+                        "priority, admittance")
+    v.set_defaults(run=_cmd_validate)
 
     d = sub.add_parser("demo", help="build every FMU and simulate each with FMPy")
     d.add_argument("--out", default="runs/demo", help="where the result CSV files go (default: runs/demo)")

@@ -6,10 +6,11 @@ does not reach it, and the command's terminal or pipes are not held), which writ
 
 * ``recording.rrd``, the traces as rerun time series (reports/recording.py), and
 * ``scene.rrd``, the robot and the walking pattern in 3D (reports/scene.py), when the traces hold one,
+* ``report.html`` and ``figures/*.png``, the run's validation report (reports/report.py),
 
 its errors to ``RUN_DIR/reports.log`` (removed when empty), and last ``RUN_DIR/reports.json``:
 ``{"status": "ok" or "error", "recording": path or null, "scene": path or null, "seconds": ...,
-"error": message or null}``. :func:`wait_for_reports` waits for that file (``cosot run --wait`` waits
+"report": path or null, "error": message or null}``. :func:`wait_for_reports` waits for that file (``cosot run --wait`` waits
 for the process).
 """
 
@@ -27,12 +28,14 @@ MARKER = "reports.json"
 LOG = "reports.log"
 
 
-def start(folder: str | Path, recording_id: str, *, recording: bool = True, scene: bool = True) -> subprocess.Popen:
+def start(folder: str | Path, recording_id: str, *, recording: bool = True, scene: bool = True,
+          report: bool = True) -> subprocess.Popen:
     """Start the detached process writing the reports of a run folder."""
     folder = Path(folder)
     (folder / MARKER).unlink(missing_ok=True)  # a previous run's, in a reused folder
     command = [sys.executable, "-m", "cosot.reports.background", str(folder), "--id", recording_id]
-    command += (["--recording"] if recording else []) + (["--scene"] if scene else [])
+    command += (["--recording"] if recording else []) + (["--scene"] if scene else []) + \
+        (["--report"] if report else [])
     with open(folder / LOG, "wb") as log:
         return subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=log,
                                 start_new_session=True, close_fds=True)
@@ -49,10 +52,11 @@ def wait_for_reports(folder: str | Path, timeout: float | None = None) -> dict |
     return json.loads(marker.read_text())
 
 
-def write_reports(folder: str | Path, recording_id: str, *, recording: bool = True, scene: bool = True) -> dict:
+def write_reports(folder: str | Path, recording_id: str, *, recording: bool = True, scene: bool = True,
+                  report: bool = False) -> dict:
     """Write the reports in this process; the summary that goes into ``reports.json``."""
     folder = Path(folder)
-    out = {"status": "ok", "recording": None, "scene": None, "error": None}
+    out = {"status": "ok", "recording": None, "scene": None, "report": None, "error": None}
     table = None
     if (folder / "traces.parquet").exists():
         import pyarrow.parquet as pq
@@ -61,12 +65,16 @@ def write_reports(folder: str | Path, recording_id: str, *, recording: bool = Tr
     if recording:
         from .recording import read_traces, write_recording
 
-        out["recording"] = str(write_recording(folder, recording_id, read_traces(folder, table)))
+        out["recording"] = str(write_recording(folder, recording_id, read_traces(folder, table), scene=scene))
     if scene and table is not None:
         from .scene import write_scene
 
         path = write_scene(folder, recording_id=recording_id, table=table)
         out["scene"] = str(path) if path is not None else None
+    if report:
+        from .report import write_report
+
+        out["report"] = str(write_report(folder, table=table))
     return out
 
 
@@ -77,15 +85,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--id", default="cosot", help="the rerun recording id (the system's name)")
     p.add_argument("--recording", action="store_true", help="write recording.rrd from the traces")
     p.add_argument("--scene", action="store_true", help="write scene.rrd (robot, walking pattern)")
+    p.add_argument("--report", action="store_true", help="write report.html and figures/*.png")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     try:
-        out = write_reports(args.folder, args.id, recording=args.recording, scene=args.scene)
+        out = write_reports(args.folder, args.id, recording=args.recording, scene=args.scene, report=args.report)
     except BaseException as exc:  # reported in reports.json (and the traceback in reports.log)
         import traceback
 
         traceback.print_exc()
-        out = {"status": "error", "recording": None, "scene": None, "error": f"{type(exc).__name__}: {exc}"}
+        out = {"status": "error", "recording": None, "scene": None, "report": None,
+               "error": f"{type(exc).__name__}: {exc}"}
     out["seconds"] = time.perf_counter() - t0
     sys.stderr.flush()
     log = args.folder / LOG

@@ -6,6 +6,14 @@ as one recording: ``rerun recording.rrd scene.rrd``. A robot is found by its
 columns: ``<comp>.base_pose[1..7]`` and ``<comp>.q[1..32]`` (the cosot robot
 FMU's ports, pinocchio joint order); the pattern generator by
 ``<comp>.left_foot_ref[1..7]`` and ``<comp>.zmp_ref[1..2]``.
+
+The robot is a kinematic tree of transforms: one entity per joint of pinocchio's model, nested as the
+joints are (``scene/<comp>/root_joint/leg_left_1_joint/...``), each carrying its placement in its
+parent joint's frame over time (the free flyer's from ``base_pose``), and each visual mesh a static
+child of its joint at its fixed placement. (rerun's own URDF loader, ``rerun.urdf.UrdfTree``, would
+give the same tree from the URDF by named frames; the pinocchio tree is the model the plant and the
+SoT use, so the meshes sit exactly where cosot computes the links.) The file carries the same
+blueprint as ``recording.rrd`` (reports/recording.py).
 """
 
 from __future__ import annotations
@@ -66,9 +74,11 @@ def write_scene(folder: str | Path, every: float = 0.02, recording_id: str | Non
 
         summary = folder / "summary.json"
         recording_id = json.loads(summary.read_text()).get("system", "cosot") if summary.exists() else "cosot"
+    from .recording import blueprint, entities
+
     rec = rr.RecordingStream("cosot", recording_id=recording_id)
     out = folder / "scene.rrd"
-    rec.save(str(out))
+    rec.save(str(out), default_blueprint=blueprint([p for p, _, _ in entities(columns[1:])], scene=True))
     rr.log("scene", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, recording=rec)
     times = rr.TimeColumn("time", duration=time[rows])
     for comp in robots:
@@ -89,26 +99,32 @@ def _robot(rec, table, comp: str, rows: np.ndarray, times) -> None:
 
     source = load_talos_source()
     model, visual = source.model, source.visual
-    data, gdata = model.createData(), visual.createData()
+    data = model.createData()
     pose = _block(table, comp, "base_pose", 7)[rows]
     joints = _block(table, comp, "q", talos.NJ)[rows]
     n = len(rows)
-    placements = {g.name: (np.empty((n, 3)), np.empty((n, 3, 3))) for g in visual.geometryObjects}
+    paths = [f"scene/{comp}"]                     # joint 0, the universe: the scene's own frame
+    for j in range(1, model.njoints):
+        paths.append(f"{paths[model.parents[j]]}/{model.names[j]}")
+    local = [(np.empty((n, 3)), np.empty((n, 3, 3))) for _ in range(model.njoints)]
     for k in range(n):
         q = np.concatenate([pose[k, :3], talos.wxyz_to_xyzw(pose[k, 3:]), joints[k]])
         pin.forwardKinematics(model, data, q)
-        pin.updateGeometryPlacements(model, data, visual, gdata)
-        for g, placement in zip(visual.geometryObjects, gdata.oMg):
-            placements[g.name][0][k] = placement.translation
-            placements[g.name][1][k] = placement.rotation
-    for g in visual.geometryObjects:
-        path = f"scene/{comp}/{g.name}"
-        if g.meshPath and Path(g.meshPath).exists():
-            rr.log(f"{path}/mesh", rr.Transform3D(scale=np.asarray(g.meshScale, float)), static=True, recording=rec)
-            rr.log(f"{path}/mesh", rr.Asset3D(path=g.meshPath), static=True, recording=rec)
-        translation, rotation = placements[g.name]
-        rr.send_columns(path, indexes=[times],
+        for j in range(1, model.njoints):
+            local[j][0][k] = data.liMi[j].translation
+            local[j][1][k] = data.liMi[j].rotation
+    for j in range(1, model.njoints):
+        translation, rotation = local[j]
+        rr.send_columns(paths[j], indexes=[times],
                         columns=rr.Transform3D.columns(translation=translation, mat3x3=rotation), recording=rec)
+    for g in visual.geometryObjects:
+        if not (g.meshPath and Path(g.meshPath).exists()):
+            continue
+        path = f"{paths[g.parentJoint]}/{g.name}"
+        rr.log(path, rr.Transform3D(translation=g.placement.translation, mat3x3=g.placement.rotation),
+               static=True, recording=rec)
+        rr.log(f"{path}/mesh", rr.Transform3D(scale=np.asarray(g.meshScale, float)), static=True, recording=rec)
+        rr.log(f"{path}/mesh", rr.Asset3D(path=g.meshPath), static=True, recording=rec)
     com = _block(table, comp, "com", 3)[rows] if f"{comp}.com[3]" in table.column_names else None
     if com is not None:
         rr.send_columns(f"scene/{comp}_com", indexes=[times],
