@@ -131,7 +131,9 @@ def _cmd_graph(args: argparse.Namespace) -> int:
     from .system import ConfigError
 
     try:
-        dot = to_dot(build_plan(read_system(args.config), build_root()))
+        from ..fmus.entities import COMMAND_PARSERS  # a pg's parsecmd is read to build its plan
+
+        dot = to_dot(build_plan(read_system(args.config), build_root(), COMMAND_PARSERS))
     except ConfigError as exc:
         print(f"cosot graph: {exc}", file=sys.stderr)
         return 2

@@ -222,7 +222,7 @@ PARTS = {"fig2": part_fig2, "fig3": part_fig3, "zmp": part_zmp, "task_switch": p
 # ----------------------------------------------------------------------------------------------- page
 
 
-def write_index(out: Path, rows: list[Row], seconds: float) -> Path:
+def write_index(out: Path, rows: list[Row], seconds: float, runs: int) -> Path:
     from ..reports.report import CSS
 
     e = html.escape
@@ -230,7 +230,7 @@ def write_index(out: Path, rows: list[Row], seconds: float) -> Path:
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>cosot validation</title>"
              f"<style>{CSS}</style></head><body><h1>cosot validation</h1>"
              f"<p>{len(rows)} figures, <b class='{'fail' if failed else 'pass'}'>{failed} failed</b>; "
-             f"{len(set(r.run for r in rows))} runs made by <code>cosot validate</code> in {seconds:.0f} s. "
+             f"{runs} runs made by <code>cosot validate</code> in {seconds:.0f} s. "
              "Each row links to the report of the run it was measured on.</p>",
              "<table class='validate'><tr><th>paper figure</th><th>paper's value</th><th>cosot's value</th>"
              "<th>threshold</th><th>pass</th></tr>"]
@@ -260,4 +260,4 @@ def run_validation(out: Path, only: list[str] | None = None, log=print) -> tuple
     for name in names:
         log(f"{name}:")
         rows += PARTS[name](runs)
-    return rows, write_index(out, rows, time.perf_counter() - t0)
+    return rows, write_index(out, rows, time.perf_counter() - t0, len(runs.done))

@@ -297,6 +297,29 @@ def fig_swing(t: Traces):
     return fig
 
 
+def fig_modification(t: Traces):
+    """A pattern generator's on-line modification (paper 001 III-B): its status and time shift, when one
+    happened."""
+    pg, _ = _walkers(t)
+    if pg is None or not (t.has(pg, "time_shift") and t.has(pg, "modification_status")):
+        return None
+    shift, status = t.port(pg, "time_shift")[:, 0], t.port(pg, "modification_status")[:, 0]
+    if not (np.any(shift != 0) or np.any(status != 0)):
+        return None
+    s = _stride(len(t.time))
+    fig, axes = _figure(2, 1, height=2.0, sharex=True)
+    axes[0, 0].step(t.time[s], status[s], where="post", color="tab:purple", lw=1.0)
+    axes[0, 0].set_ylabel(f"{pg}.modification_status", fontsize=7)
+    axes[1, 0].step(t.time[s], shift[s], where="post", color="tab:purple", lw=1.0)
+    axes[1, 0].set_ylabel("time shift [s]")
+    if t.has(pg, "zmp_ideal", 2):
+        ax = axes[1, 0].twinx()
+        ax.plot(t.time[s], (t.port(pg, "zmp_ref", 2) - t.port(pg, "zmp_ideal", 2))[s, 1], color="tab:gray", lw=0.8)
+        ax.set_ylabel("ZMP_y - ZMP_ideal,y [m]", fontsize=7)
+    axes[-1, 0].set_xlabel("time [s]")
+    return fig
+
+
 def fig_tasks(t: Traces):
     comps = [c for c in t.components_with("task_errors[1]") if True] or \
         sorted({n.partition(".")[0] for n in t.columns if ".task_errors[" in n})
@@ -391,6 +414,7 @@ FIGURE_KINDS = (
     ("com", "CoM against its reference", fig_com),
     ("footprints", "Footprints seen from above: planned and achieved", fig_footprints),
     ("swing", "Swing-foot height", fig_swing),
+    ("modification", "On-line footprint modification: status, time shift and the orthogonal ZMP", fig_modification),
     ("tasks", "Task errors by priority level", fig_tasks),
     ("forces", "Wrist forces and the admittance's displacement", fig_forces),
     ("contacts", "Plant contacts", fig_contacts),

@@ -187,3 +187,19 @@ def test_cosot_validate_only_a_part(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "cosot.orchestrator.cli", "validate", "--out", str(out),
                           "--only", "nope"], capture_output=True, text=True)
     assert bad.returncode == 2 and "unknown part" in bad.stderr
+
+
+def test_rerun_files_carry_the_runs_own_id_a_blueprint_and_a_kinematic_tree(walk_report):
+    from rerun.chunk import RrdReader
+
+    rid = json.loads((walk_report / "summary.json").read_text())["recording_id"]
+    assert rid.startswith("walk_forward-")
+    for name in ("recording.rrd", "scene.rrd"):
+        reader = RrdReader(walk_report / name)
+        assert [r.recording_id for r in reader.recordings()] == [rid], name
+        assert len(reader.blueprints()) == 1, name
+    paths = {c.entity_path for c in RrdReader(walk_report / "scene.rrd").stream().to_chunks()}
+    # the joints nested as pinocchio's tree has them: the left knee under the hip joints under the free flyer
+    knee = [p for p in paths if p.endswith("/leg_left_4_joint")]
+    assert knee and knee[0].startswith("/scene/robot/root_joint/leg_left_1_joint/"), knee
+    assert any(p.startswith(knee[0] + "/") for p in paths)     # a mesh hangs under it
