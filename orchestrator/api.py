@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import datetime
+import math
 import os
 import platform
 import shutil
 import sys
 from pathlib import Path
 
+from .limits import check_timing, out_folder_problem, run_name
 from .master import Master, RunResult
-from .plan import build_plan
+from .plan import build_plan, remove_dirs
 from .recorder import write_summary
 from .system import ConfigError, Origin, System
 
@@ -55,15 +57,21 @@ class LoadedSystem:
         s = self.system.copy()
         origin = Origin("command line")
         if stop_time is not None:
+            if not math.isfinite(stop_time):
+                raise ConfigError(origin, f"--stop-time must be a finite number, got {stop_time}")
             if stop_time <= s.start_time:
                 raise ConfigError(origin, f"--stop-time {stop_time} must be after the start time {s.start_time}")
             s.stop_time = stop_time
         if step is not None:
-            if step <= 0:
+            if not math.isfinite(step) or step <= 0:
                 raise ConfigError(origin, f"--step must be > 0, got {step}")
             s.step = step
         if master is not None:
             s.master = master
+        if stop_time is not None or step is not None:
+            check_timing(s.start_time, s.stop_time, s.step, origin,
+                         ("the start time", "--stop-time" if stop_time is not None else "the stop time",
+                          "--step" if step is not None else "step"))
         for key, value in (set or {}).items():
             comp, _, var = key.partition(".")
             if not var:
@@ -89,10 +97,16 @@ class LoadedSystem:
         ``reports.json`` exists) or not started ("none"); ``result.reports`` is (that process, its files).
         """
         system = self.with_overrides(**overrides).system if overrides else self.system
+        if out is not None and out_folder_problem(Path(out)):
+            raise ConfigError(Origin("command line"), f"run folder {out} {out_folder_problem(Path(out))}")
         planned = system.copy()
         rerun, planned.record.rerun = planned.record.rerun, False  # recording.rrd: from the traces, after the run
         plan = build_plan(planned, build_root(), self.command_parsers)
-        master = Master(plan)
+        try:
+            master = Master(plan)
+        except BaseException:  # a condition or a loop refused: nothing extracted stays behind
+            remove_dirs(plan.unzip_dirs)
+            raise
         master.init_cache = init_cache
         folder = Path(out) if out is not None else None
         if folder is not None:
@@ -117,7 +131,7 @@ def load_system(path: str | Path, command_parsers: dict | None = None) -> Loaded
 
 def default_run_folder(system_name: str) -> Path:
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / f"{system_name}-{stamp}"
+    return Path("runs") / f"{run_name(system_name)}-{stamp}"
 
 
 _DISTRIBUTIONS = {"cosot": "cosot", "fmpy": "fmpy", "numpy": "numpy", "pyarrow": "pyarrow", "rerun-sdk": "rerun"}

@@ -9,9 +9,14 @@ conventions and are reported as such.
 
 from __future__ import annotations
 
+import json
+import os
 import shutil
+import signal
+import subprocess
+import sys
 import tempfile
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +24,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from .fmu import open_slave, read_ports
+from .fmu import FMUError, check_archive, open_slave, private_extract, read_ports
 
 
 @dataclass
@@ -43,8 +48,13 @@ class Instance:
         self.fmu = Path(fmu)
         self.md = read_model_description(str(self.fmu))
         self._own_dir = unzipdir is None
-        self.unzipdir = str(unzipdir) if unzipdir else extract(str(self.fmu))
-        self.slave = open_slave(name, self.fmu, self.unzipdir, self.md)
+        self.unzipdir = str(unzipdir) if unzipdir else private_extract(self.fmu)
+        try:
+            self.slave = open_slave(name, self.fmu, self.unzipdir, self.md)
+        except BaseException:
+            if self._own_dir:
+                shutil.rmtree(self.unzipdir, ignore_errors=True)
+            raise
         self.version = self.slave.version
         self.log = self.slave.log
         self.port_info = read_ports(self.md)
@@ -106,11 +116,21 @@ def _outputs_and_inputs(inst: Instance):
     return outs, ins
 
 
-def check_fmu(path: str | Path, steps: int = 20) -> list[Finding]:
-    """Run every check on one FMU; never raises for a bad FMU, it reports."""
+def check_fmu(path: str | Path, steps: int = 20, workdir: str | Path | None = None) -> list[Finding]:
+    """Run every check on one FMU; never raises for a bad FMU, it reports. The FMU is extracted into a
+    temporary folder inside ``workdir`` (default: the system's temporary folder), removed afterwards."""
     path = Path(path)
     findings: list[Finding] = []
-    problems = validate_fmu(str(path))
+    try:  # what `cosot run` refuses, refused here too, before anything is extracted
+        check_archive(path)
+    except FMUError as exc:
+        findings.append(Finding("a safe archive (what cosot run accepts)", False, str(exc)))
+        return findings
+    findings.append(Finding("a safe archive (what cosot run accepts)", True))
+    try:
+        problems = validate_fmu(str(path))
+    except Exception as exc:
+        problems = [f"{type(exc).__name__}: {exc}"]
     findings.append(Finding("fmpy.validation.validate_fmu", not problems, "; ".join(problems)))
     if problems:
         return findings
@@ -120,7 +140,7 @@ def check_fmu(path: str | Path, steps: int = 20) -> list[Finding]:
         return findings
     exp = md.defaultExperiment
     h = float(exp.stepSize) if exp is not None and exp.stepSize else 1e-3
-    tmp = tempfile.mkdtemp(prefix="cosot-check-")
+    tmp = tempfile.mkdtemp(prefix="cosot-check-", dir=workdir)
     try:
         extract(str(path), tmp)
         findings += _run_checks(path, tmp, h, steps)
@@ -194,9 +214,60 @@ def _run_checks(path: Path, unzipdir: str, h: float, steps: int) -> list[Finding
     return out
 
 
+CHECK_TIMEOUT = 120.0
+"""Seconds one FMU's checks may take (COSOT_CHECK_TIMEOUT overrides): past that they are stopped and fail."""
+
+
+def check_timeout() -> float:
+    try:
+        value = float(os.environ.get("COSOT_CHECK_TIMEOUT", CHECK_TIMEOUT))
+    except ValueError:
+        return CHECK_TIMEOUT
+    return value if value > 0 else CHECK_TIMEOUT
+
+
+def check_fmu_isolated(path: str | Path, timeout: float | None = None) -> list[Finding]:
+    """check_fmu in a child process: an FMU that crashes (a segfault, an abort) or hangs fails its own
+    checks, with what happened, and the caller goes on with the next FMU."""
+    timeout = check_timeout() if timeout is None else timeout
+    work = tempfile.mkdtemp(prefix="cosot-check-")  # the child's extraction: removed here, even if it crashed
+    cmd = [sys.executable, "-m", "cosot.orchestrator.check", str(path), work]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)  # killed on a timeout
+    except subprocess.TimeoutExpired:
+        return [Finding("FMI calls", False, f"the checks did not finish in {timeout:g} s (the FMU hangs?); "
+                                            "stopped (COSOT_CHECK_TIMEOUT sets the limit)")]
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    if proc.returncode < 0:
+        try:
+            name = signal.Signals(-proc.returncode).name
+        except ValueError:
+            name = f"signal {-proc.returncode}"
+        return [Finding("FMI calls", False, f"the FMU crashed the checking process ({name})")]
+    try:
+        return [Finding(**f) for f in json.loads(proc.stdout.strip().splitlines()[-1])]
+    except (ValueError, IndexError, TypeError):
+        tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        return [Finding("FMI calls", False, f"the checking process failed (exit {proc.returncode}): {tail}")]
+
+
 def report(path: str | Path, findings: list[Finding]) -> tuple[bool, str]:
     ok = all(f.ok for f in findings)
     lines = [f"{'PASS' if f.ok else 'FAIL'}  {f.name}" + (f": {f.detail}" if f.detail and not f.ok else "")
              for f in findings]
     verdict = f"{Path(path).name}: {'OK' if ok else 'NOT OK'} ({sum(f.ok for f in findings)}/{len(findings)} checks passed)"
     return ok, "\n".join(lines + [verdict])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m cosot.orchestrator.check FMU``: the findings as one JSON line (check_fmu_isolated)."""
+    args = sys.argv[1:] if argv is None else argv
+    findings = check_fmu(args[0], workdir=args[1] if len(args) > 1 else None)
+    sys.stdout.flush()
+    print(json.dumps([asdict(f) for f in findings]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

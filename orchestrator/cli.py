@@ -34,15 +34,17 @@ def _cmd_build(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from .check import check_fmu, report
+    from .check import check_fmu_isolated, report
+    from .limits import file_kind_problem
 
     status = 0
     for path in args.fmus:
-        if not Path(path).is_file():
-            print(f"cosot check: {path}: no such file", file=sys.stderr)
+        problem = file_kind_problem(Path(path))
+        if problem:
+            print(f"cosot check: {path}: {problem}", file=sys.stderr)
             status = 2
             continue
-        ok, text = report(path, check_fmu(path))
+        ok, text = report(path, check_fmu_isolated(path))  # a crashing or hanging FMU: its verdict, then the next
         print(text)
         status = status or (0 if ok else 1)
     return status
@@ -51,10 +53,17 @@ def _cmd_check(args: argparse.Namespace) -> int:
 def _parse_value(text: str):
     import json
 
+    if len(text) > 1_000_000:
+        raise ValueError(f"--set value of {len(text)} characters is too long")
     try:
-        return json.loads(text)
-    except ValueError:
-        raise SystemExit(f"cosot run: --set value '{text}' is not a number or a [list]") from None
+        value = json.loads(text)
+    except (ValueError, RecursionError):
+        raise ValueError(f"--set value '{text[:40]}' is not a number or a [list] of numbers") from None
+    if isinstance(value, list) and any(isinstance(v, list) for v in value):
+        raise ValueError(f"--set value '{text[:40]}' is a nested list; give a number or a [list] of numbers")
+    if not isinstance(value, (int, float, list)) or isinstance(value, bool):
+        raise ValueError(f"--set value '{text[:40]}' is not a number or a [list] of numbers")
+    return value
 
 
 def _build_entities(system) -> None:
@@ -80,7 +89,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if not sep:
             print(f"cosot run: --set {item}: write component.parameter=value", file=sys.stderr)
             return 2
-        overrides[key.strip()] = _parse_value(value.strip())
+        try:
+            overrides[key.strip()] = _parse_value(value.strip())
+        except ValueError as exc:
+            print(f"cosot run: --set {key.strip()}: {exc}", file=sys.stderr)
+            return 2
     try:
         from ..fmus.entities import COMMAND_PARSERS
 

@@ -11,9 +11,13 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 import re
 import shutil
+import tempfile
+import weakref
 import zipfile
+import zlib
 from abc import ABC, abstractmethod
 from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_void_p
 from dataclasses import dataclass, field
@@ -23,6 +27,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 
 from .cache import cached_extraction
+from .limits import archive_problem, declares_doctype, file_kind_problem, read_member
 
 _ELEMENT = re.compile(r"^(.*)\[(\d+(?:,\d+)*)\]$")
 REAL_TYPES = ("Real", "Float64", "Float32")
@@ -45,27 +50,69 @@ class Port:
     vrs: list[int] = field(default_factory=list)  # FMI 2.0: one per scalar; FMI 3.0: one per variable
     start: list[float | None] = field(default_factory=list)
     size: int = 0
+    lo: list[float | None] = field(default_factory=list)  # the valid range per element (None: unbounded)
+    hi: list[float | None] = field(default_factory=list)
+
+
+def check_archive(path: Path) -> None:
+    """Refuse, before anything is extracted, an FMU that is not a zip, whose entries would land outside its
+    folder or are links, that is too big uncompressed (COSOT_MAX_ARCHIVE_BYTES), or whose modelDescription.xml
+    is missing, too big (COSOT_MAX_DESCRIPTION_BYTES) or declares a DOCTYPE or entities (any encoding)."""
+    problem = file_kind_problem(path)
+    if problem:
+        raise FMUError(f"{path}: {problem}")
+    try:
+        with zipfile.ZipFile(path) as z:
+            problem = archive_problem(z)
+            if problem:
+                raise FMUError(f"{path}: {problem}; refusing to extract it")
+            try:
+                xml = read_member(z, "modelDescription.xml", "modelDescription.xml")
+            except KeyError:
+                raise FMUError(f"{path}: the archive has no modelDescription.xml") from None
+            except ValueError as exc:
+                raise FMUError(f"{path}: {exc}; refusing to read it") from None
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, NotImplementedError, zlib.error) as exc:
+        detail = "not a zip archive (an FMU is a zip file)" if isinstance(exc, zipfile.BadZipFile) else \
+            f"a damaged archive ({exc})"
+        raise FMUError(f"{path}: {detail}") from None
+    if declares_doctype(xml):
+        raise FMUError(f"{path}: modelDescription.xml declares a DOCTYPE or entities; refusing to read it "
+                       "(FMI model descriptions need neither)")
+
+
+def private_extract(path: Path) -> str:
+    """A temporary folder (named cosot-fmu-*) holding the extracted FMU, removed again if extraction fails."""
+    folder = tempfile.mkdtemp(prefix="cosot-fmu-")
+    try:
+        extract(str(path), unzipdir=folder)
+        return folder
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
 
 
 def safe_extract(path: Path, private: bool = False) -> tuple[str, bool]:
-    """(folder, owned) of an extracted FMU, refusing archives whose entries would land outside the folder.
+    """(folder, owned) of an extracted FMU, refusing what :func:`check_archive` refuses.
 
     The folder is the shared one of the FMU cache (orchestrator/cache.py: one per FMU content, reused by
     later runs; ``owned`` False) unless ``private`` or the cache is off or unwritable: then a temporary
     folder the caller removes (``owned`` True).
     """
+    check_archive(path)
     try:
-        with zipfile.ZipFile(path) as z:
-            for name in z.namelist():
-                if name.startswith("/") or ".." in Path(name).parts or "\\" in name:
-                    raise FMUError(f"{path}: the archive entry '{name}' points outside the FMU; refusing to extract")
-    except zipfile.BadZipFile:
-        raise FMUError(f"{path}: not a zip archive (an FMU is a zip file)") from None
-    if not private:
-        folder = cached_extraction(path, lambda fmu, into: extract(str(fmu), unzipdir=str(into)))
-        if folder is not None:
-            return str(folder), False
-    return extract(str(path)), True
+        if not private:
+            folder = cached_extraction(path, lambda fmu, into: extract(str(fmu), unzipdir=str(into)))
+            if folder is not None:
+                return str(folder), False
+        return private_extract(path), True
+    except (zipfile.BadZipFile, EOFError, NotImplementedError, zlib.error) as exc:
+        raise FMUError(f"{path}: cannot extract it: {exc}") from None
+
+
+def discard(unzipdir: str) -> None:
+    """Remove an extraction of an FMU that was refused (a private one or its FMU-cache entry)."""
+    shutil.rmtree(unzipdir, ignore_errors=True)
 
 
 def read_ports(md) -> dict[str, Port]:
@@ -88,6 +135,8 @@ def read_ports(md) -> dict[str, Port]:
         port.vrs.append(v.valueReference)
         port.start += starts
         port.size += size
+        port.lo += [_float(getattr(v, "min", None))] * size
+        port.hi += [_float(getattr(v, "max", None))] * size
     return ports
 
 
@@ -218,6 +267,24 @@ class Slave(ABC):
     def deserialize_state(self, data: bytes): ...
 
 
+_LOG_SINKS: "weakref.WeakValueDictionary[int, Slave]" = weakref.WeakValueDictionary()
+_NEXT_SINK = [0]
+_FMI2_LOGGER = None  # the one fmi2CallbackLoggerTYPE every FMI 2.0 instance gets (kept alive here)
+
+
+def _register_log_sink(slave: "Slave") -> int:
+    """A process-unique componentEnvironment for ``slave``'s FMI 2.0 instance."""
+    _NEXT_SINK[0] += 1
+    _LOG_SINKS[_NEXT_SINK[0]] = slave
+    return _NEXT_SINK[0]
+
+
+def _fmi2_logger(env, name, status, category, message) -> None:
+    slave = _LOG_SINKS.get(env or 0)
+    if slave is not None:
+        slave._logged(status, message)
+
+
 class Fmi2Slave(Slave):
     """FMI 2.0: one value reference per scalar."""
 
@@ -236,7 +303,15 @@ class Fmi2Slave(Slave):
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
                         instanceName=self.name)
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message: self._logged(status, message))
+        # FMPy's logger proxy (it formats the variadic message) keeps one logger for the whole process: the
+        # last one given. So every instance gives the same one, _fmi2_logger, and its own componentEnvironment,
+        # by which the message reaches the instance that made it.
+        global _FMI2_LOGGER
+        if _FMI2_LOGGER is None:
+            _FMI2_LOGGER = fmi2CallbackLoggerTYPE(_fmi2_logger)
+        cb.logger = _FMI2_LOGGER
+        self._env = _register_log_sink(self)
+        cb.componentEnvironment = self._env
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(byref(cb))
@@ -361,29 +436,59 @@ def open_slave(name: str, path: Path, unzipdir: str, md) -> Slave:
     version = md.fmiVersion[0]
     if version not in ("2", "3"):
         raise FMUError(f"{path}: FMI {md.fmiVersion} is not supported (FMI 2.0 and 3.0 are)")
-    return (Fmi2Slave if version == "2" else Fmi3Slave)(name, path, unzipdir, md)
+    cwd = os.getcwd()
+    try:
+        return (Fmi2Slave if version == "2" else Fmi3Slave)(name, path, unzipdir, md)
+    except Exception as exc:  # FMPy: a binary that will not load (garbage, another architecture, missing)
+        detail = str(exc).replace(str(unzipdir), "").strip() or type(exc).__name__
+        raise FMUError(f"{path}: cannot load the FMU's binary: {detail}") from None
+    finally:
+        os.chdir(cwd)  # FMPy changes into the binary's folder and, when loading fails, stays there
 
 
 def load_model(path: Path, private: bool = False):
     """(model description, unzip folder, owned) of an FMU, with clear errors for broken archives; an owned
-    folder is the caller's to remove (see :func:`safe_extract`)."""
-    if not path.exists():
-        raise FMUError(f"{path}: no such FMU")
+    folder is the caller's to remove (see :func:`safe_extract`). A refused FMU leaves no extraction behind."""
+    problem = file_kind_problem(path)
+    if problem:
+        raise FMUError(f"{path}: {'no such FMU' if problem == 'no such file' else problem}")
     unzipdir, owned = safe_extract(path, private)
     try:
-        return _read_description(path, unzipdir) + (owned,)
+        md, unzipdir = _read_description(path, unzipdir)
+        _check_binary(path, unzipdir, md)
+        return md, unzipdir, owned
     except FMUError:
-        if owned:
-            shutil.rmtree(unzipdir, ignore_errors=True)
+        discard(unzipdir)
         raise
+
+
+def _check_binary(path: Path, unzipdir: str, md) -> None:
+    """The binary of this platform exists, is a regular file (not a link) and an ELF/Mach-O/PE file."""
+    import fmpy
+
+    if md.coSimulation is None:
+        return
+    version = md.fmiVersion[0]
+    platform = fmpy.platform_tuple if version == "3" else fmpy.platform
+    name = md.coSimulation.modelIdentifier + fmpy.sharedLibraryExtension
+    binary = Path(unzipdir) / "binaries" / platform / name
+    where = f"binaries/{platform}/{name}"
+    if binary.is_symlink():
+        raise FMUError(f"{path}: the binary {where} is a symbolic link; refusing it")
+    if not binary.is_file():
+        raise FMUError(f"{path}: the FMU has no binary for this platform ({where} is missing)")
+    with open(binary, "rb") as f:
+        magic = f.read(4)
+    if magic not in (b"\x7fELF", b"\xcf\xfa\xed\xfe", b"\xfe\xed\xfa\xcf", b"\xca\xfe\xba\xbe") \
+            and magic[:2] != b"MZ":
+        raise FMUError(f"{path}: the binary {where} is not a shared library")
 
 
 def _read_description(path: Path, unzipdir: str):
     xml = Path(unzipdir) / "modelDescription.xml"
     if not xml.is_file():
         raise FMUError(f"{path}: the archive has no modelDescription.xml")
-    head = xml.read_bytes()
-    if b"<!DOCTYPE" in head or b"<!ENTITY" in head:
+    if declares_doctype(xml.read_bytes()):
         raise FMUError(f"{path}: modelDescription.xml declares a DOCTYPE or entities; refusing to read it "
                        "(FMI model descriptions need neither)")
     try:

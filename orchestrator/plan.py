@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .fmu import REAL_TYPES, FMUError, Port, Slave, load_model, open_slave, read_ports
+from .fmu import REAL_TYPES, FMUError, Port, Slave, discard, load_model, open_slave, read_ports
 from .system import Component, ConfigError, Connection, Origin, ParamKey, PortRef, System
 
 
@@ -61,6 +61,7 @@ class Unit:
     feedthrough: dict[str, set[str]] = field(default_factory=dict)  # output port -> input ports
     settings: list[Setting] = field(default_factory=list)  # comp.parameters, parsed, in their order
     wall: float = 0.0
+    step_multiple_of: str | None = None  # a parameter its communication step must be a multiple of
 
     @property
     def name(self) -> str:
@@ -173,12 +174,52 @@ def _load_units(system: System, build_root: Path, unzip_dirs: list[str]) -> list
         try:
             slave = open_slave(comp.name, path, unzipdir, md)
         except FMUError as exc:
+            discard(unzipdir)  # a refused FMU leaves no extraction (its cache entry included)
             raise ConfigError(comp.origin, f"component '{comp.name}': {exc}") from None
-        unit = Unit(comp=comp, slave=slave, ports=ports)
+        unit = Unit(comp=comp, slave=slave, ports=ports, step_multiple_of=step_multiple_of(unzipdir))
         unit.out_ports = [p for p in ports.values() if p.causality == "output" and p.type in REAL_TYPES]
         _feedthrough(unit, md)
         units.append(unit)
     return units
+
+
+def step_multiple_of(unzipdir: str) -> str | None:
+    """The parameter a cosot FMU says every communication step must be a whole multiple of (its vendor
+    annotation ``StepMultipleOf``: FMI 2.0 VendorAnnotations/Tool[@name='cosot'], FMI 3.0
+    Annotations/Annotation[@type='cosot']), or None."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(Path(unzipdir) / "modelDescription.xml").getroot()  # checked: no DOCTYPE, size bounded
+    except (OSError, ET.ParseError):
+        return None
+    for tool in [*root.findall("VendorAnnotations/Tool[@name='cosot']"),
+                 *root.findall("Annotations/Annotation[@type='cosot']")]:
+        el = tool.find("StepMultipleOf")
+        if el is not None and el.get("parameter"):
+            return el.get("parameter")
+    return None
+
+
+def _check_step_multiples(units: list[Unit], macro_step: float) -> None:
+    """A component whose FMU declares StepMultipleOf: its step is a whole multiple of that parameter's value."""
+    for u in units:
+        name = u.step_multiple_of
+        port = u.ports.get(name) if name else None
+        if port is None or port.size != 1:
+            continue
+        value, origin = port.start[0], u.comp.origin
+        for s in u.settings:
+            if s.port is port:
+                value, origin = s.values[0], s.origin
+        if value is None or not value > 0:
+            continue
+        h = macro_step * u.rate
+        k = h / value
+        if not math.isfinite(k) or round(k) < 1 or abs(k - round(k)) > 1e-9 * k:
+            raise ConfigError(origin, f"component '{u.name}': its step {h:g} s is not a whole multiple of its "
+                                      f"parameter '{name}' = {value:g} s (each doStep runs whole steps of "
+                                      f"'{name}'); choose a '{name}' that divides {h:g} s")
 
 
 def _feedthrough(unit: Unit, md) -> None:
@@ -285,7 +326,7 @@ def _build_plan(system: System, build_root: Path, command_parsers, unzip_dirs: l
     for u in units:
         h = u.comp.step or system.step
         ratio = h / system.step
-        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+        if not math.isfinite(ratio) or ratio > 1e9 or abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
             raise ConfigError(u.comp.origin, f"component '{u.name}': step {h} s is not an integer multiple of the "
                                              f"macro step {system.step} s")
         u.rate = int(round(ratio))
@@ -334,9 +375,36 @@ def _build_plan(system: System, build_root: Path, command_parsers, unzip_dirs: l
             driven[key] = conn
         links.append(link)
         du.gather[link.dst_pos] = link.src
+    _check_unplugs(system)
     _resolve_parameters(units)
+    _check_step_multiples(units, system.step)
     _check_inputs_fed(units, driven, index)
-    return Plan(system, units, links, offset, const_offset, [str(r) for r in signals], signals, unzip_dirs)
+    plan = Plan(system, units, links, offset, const_offset, [str(r) for r in signals], signals, unzip_dirs)
+    check_patterns(plan)
+    return plan
+
+
+def _check_unplugs(system: System) -> None:
+    """An event unplugs only a connection that can be plugged: in [[connections]] or by an event's plug."""
+    pluggable = {str(c) for c in system.connections} | {str(c) for e in system.events for c in e.plug}
+    for e in system.events:
+        for c in e.unplug:
+            if str(c) not in pluggable:
+                raise ConfigError(c.origin, f"unplug '{c}': this connection is never plugged (neither in "
+                                            f"[[connections]] nor by an event's plug){_suggest(str(c), pluggable)}")
+
+
+def check_patterns(plan: Plan) -> None:
+    """Every [record] pattern matches at least one recorded signal ("*" excepted: a system may have none)."""
+    names = plan.signal_names
+    bases = sorted({f"{r.component}.{r.port}" for r in plan.signals})
+    for pattern in plan.system.record.signals:
+        if pattern == "*":
+            continue
+        if not any(fnmatch.fnmatchcase(n, pattern) for n in names) and \
+                not any(fnmatch.fnmatchcase(b, pattern) for b in bases):
+            origin = plan.system.record.signals_origin or plan.system.settings_origin or Origin(str(plan.system.source))
+            raise ConfigError(origin, f"the signal pattern '{pattern}' matches no output{_suggest(pattern, bases)}")
 
 
 def _check_inputs_fed(units: list[Unit], driven: dict, index: dict) -> None:
@@ -377,7 +445,17 @@ def make_setting(port: Port, key: ParamKey, value, origin: Origin, label: str) -
     if key.element is not None and not 1 <= key.element <= port.size:
         raise ConfigError(origin, f"'{label}' is out of range: '{port.name}' has {port.size} elements")
     elements = list(range(port.size)) if key.element is None else [key.element - 1]
-    return Setting(key, port, elements, parameter_values(port, key, value, origin), origin)
+    values = parameter_values(port, key, value, origin)
+    for k, v in zip(elements, values):
+        if not math.isfinite(v):
+            raise ConfigError(origin, f"'{label}': values must be finite numbers, got {v}")
+        lo = port.lo[k] if k < len(port.lo) else None
+        hi = port.hi[k] if k < len(port.hi) else None
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            name = port.name if port.size == 1 else f"{port.name}[{k + 1}]"
+            raise ConfigError(origin, f"'{label}': {v:g} is out of the range of '{name}' "
+                                      f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]")
+    return Setting(key, port, elements, values, origin)
 
 
 def parameter_values(port: Port, key: ParamKey | str, value, origin: Origin) -> list[float]:

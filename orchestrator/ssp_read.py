@@ -19,6 +19,7 @@ from lxml import etree
 
 from .ssp_params import Binding, annotations, positive, read_binding, read_settings
 from .ssp_xml import COSOT, SSD, Package, open_package, origin, parse_xml, tag
+from .limits import check_timing
 from .system import Component, ConfigError, Connection, Origin, PortRef, Record, System
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -46,7 +47,10 @@ def read_ssp(path: str | Path) -> System:
     """An .ssp (zip with SystemStructure.ssd and resources/) or a bare .ssd, as a System ready to run."""
     path = Path(path)
     package = open_package(path)
-    return _Reader(package).read()
+    system = _Reader(package).read()
+    check_timing(system.start_time, system.stop_time, system.step,
+                 system.settings_origin or Origin(package.label(package.ssd)))
+    return system
 
 
 class _Reader:

@@ -26,6 +26,7 @@ from urllib.request import url2pathname
 from lxml import etree
 
 from .cache import cache_root, file_digest
+from .limits import archive_problem, declares_doctype, file_kind_problem, limit
 from .system import ConfigError, Origin
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -50,13 +51,19 @@ def origin(file: str, el) -> Origin:
 
 def parse_xml(path: Path, file: str):
     """The root element of an XML file; refuses DOCTYPE and ENTITY declarations (XML external entities)."""
+    problem = file_kind_problem(path)
+    if problem is None and path.stat().st_size > limit("COSOT_MAX_DESCRIPTION_BYTES"):
+        problem = (f"it is {path.stat().st_size} bytes, more than the limit of {limit('COSOT_MAX_DESCRIPTION_BYTES')} "
+                   "(COSOT_MAX_DESCRIPTION_BYTES)")
+    if problem:
+        raise ConfigError(Origin(file), f"cannot read the file: {problem}")
     try:
         data = path.read_bytes()
     except OSError as exc:
         raise ConfigError(Origin(file), f"cannot read the file: {exc.strerror}") from None
     refusal = ("declares a DOCTYPE or entities; refusing to read it (SSP documents need neither, and "
                "external entities can pull in local files)")
-    if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
+    if declares_doctype(data):
         raise ConfigError(Origin(file), refusal)
     parser = etree.XMLParser(resolve_entities=False, load_dtd=False, no_network=True, remove_comments=True,
                              remove_pis=True)
@@ -110,8 +117,9 @@ class Package:
 
 def open_package(path: Path) -> Package:
     """A bare .ssd as it lies, or an .ssp checked entry by entry and extracted into the cache."""
-    if not path.is_file():
-        raise ConfigError(Origin(str(path)), "no such file")
+    problem = file_kind_problem(path)
+    if problem:
+        raise ConfigError(Origin(str(path)), f"cannot read it: {problem}")
     if path.suffix.lower() == ".ssd":
         return Package(path, path.parent, path, packaged=False)
     try:
@@ -121,11 +129,20 @@ def open_package(path: Path) -> Package:
                 if _escapes(name):
                     raise ConfigError(Origin(str(path)), f"the archive entry '{name}' points outside the package; "
                                                          "refusing to extract it")
+            problem = archive_problem(z)
+            if problem:
+                raise ConfigError(Origin(str(path)), f"refusing to extract the package: {problem}")
             if DEFAULT_SSD not in names:
                 raise ConfigError(Origin(str(path)), f"the archive has no {DEFAULT_SSD} at its root (an .ssp "
                                                      "is a zip with SystemStructure.ssd and resources/)")
+            size = z.getinfo(DEFAULT_SSD).file_size
+            if size > limit("COSOT_MAX_DESCRIPTION_BYTES"):
+                raise ConfigError(Origin(str(path)), f"{DEFAULT_SSD} is {size} bytes, more than the limit of "
+                                                     f"{limit('COSOT_MAX_DESCRIPTION_BYTES')} (COSOT_MAX_DESCRIPTION_BYTES)")
             folder = _extract(path, z)
-    except zipfile.BadZipFile:
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, EOFError) as exc:
+        if not isinstance(exc, zipfile.BadZipFile):
+            raise ConfigError(Origin(str(path)), f"cannot extract the package: {exc}") from None
         raise ConfigError(Origin(str(path)), "not a zip archive (an .ssp is a zip file)") from None
     return Package(path, folder, folder / DEFAULT_SSD, packaged=True)
 

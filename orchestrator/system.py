@@ -27,6 +27,7 @@ class ConfigError(ValueError):
 
     def __init__(self, origin: Origin | None, message: str):
         self.origin = origin
+        message = re.sub(r"\s*[\r\n]+\s*", " ", str(message)).strip()  # one line, whatever a parser said
         self.message = message
         super().__init__(f"{origin}: {message}" if origin else message)
 
@@ -133,6 +134,7 @@ class Record:
     format: str = "parquet"  # or "csv"
     interval: float | None = None  # [s]; default: every macro step
     rerun: bool = True
+    signals_origin: "Origin | None" = None  # where the patterns were written
 
 
 @dataclass

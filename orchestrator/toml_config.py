@@ -8,6 +8,7 @@ import re
 import tomllib
 from pathlib import Path
 
+from .limits import check_timing, read_text
 from .system import Component, ConfigError, Connection, Event, Origin, PortRef, Record, System
 
 SYSTEM_KEYS = {"name", "start_time", "stop_time", "step", "master", "order", "algebraic_loops", "tolerance",
@@ -81,6 +82,12 @@ def _number(value, origin: Origin, what: str, positive: bool = False) -> float:
     return float(value)
 
 
+def _boolean(value, origin: Origin, what: str) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(origin, f"{what} must be true or false (a TOML boolean, unquoted), got {value!r}")
+    return value
+
+
 def _connection(item, origin: Origin) -> Connection:
     """A connection written as {from = .., to = ..} or as the string 'a.b -> c.d'."""
     if isinstance(item, str):
@@ -100,10 +107,7 @@ def _connection(item, origin: Origin) -> Connection:
 def _read_toml(path: Path, at: Origin, what: str) -> tuple[dict, str]:
     """The parsed file and its text; a ConfigError names ``at`` when it cannot be read, the file's own line
     when it is not TOML."""
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(at, f"cannot read the {what} {path}: {exc.strerror}") from None
+    text = read_text(path, at, what)
     try:
         return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:
@@ -144,17 +148,7 @@ def _included_parameters(value, base: Path, at: Origin, read: list[Path]) -> tup
 def load_toml(path: str | Path) -> System:
     path = Path(path)
     file = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(Origin(file), f"cannot read the graph file: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        m = re.search(r"\(at line (\d+), column \d+\)", str(exc))
-        line = int(m.group(1)) if m else None
-        message = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc))
-        raise ConfigError(Origin(file, line), f"invalid TOML: {message}") from None
+    data, text = _read_toml(path, Origin(file), "graph file")
     loc = Locator(text)
     _check_keys(data, TOP_KEYS, Origin(file), "the graph file", lambda k: loc.origin(file, k))
 
@@ -178,6 +172,8 @@ def load_toml(path: str | Path) -> System:
     if system.stop_time <= system.start_time:
         raise ConfigError(skey("stop_time"), f"stop_time ({system.stop_time}) must be after start_time "
                                              f"({system.start_time})")
+    check_timing(system.start_time, system.stop_time, system.step,
+                 skey("step") if "step" in settings else skey("stop_time"))
     master = settings.get("master", "gauss-seidel")
     if master not in ("gauss-seidel", "jacobi"):
         raise ConfigError(skey("master"), f"master must be 'gauss-seidel' or 'jacobi', got {master!r}")
@@ -205,6 +201,8 @@ def load_toml(path: str | Path) -> System:
     seen: dict[str, Origin] = {}
     for i, item in enumerate(components):
         origin = loc.origin(file, "components", i)
+        if not isinstance(item, dict):
+            raise ConfigError(origin, f"each [[components]] entry must be a table, got {item!r}")
         _check_keys(item, COMPONENT_KEYS, origin, "[[components]]", lambda k: loc.origin(file, "components", i, k))
         for key in ("name", "fmu"):
             if not isinstance(item.get(key), str) or not item.get(key):
@@ -219,7 +217,7 @@ def load_toml(path: str | Path) -> System:
         seen[name] = origin
         comp = Component(name=name, fmu=item["fmu"], origin=origin)
         if "fmi" in item:
-            if item["fmi"] not in (2, 3):
+            if type(item["fmi"]) is not int or item["fmi"] not in (2, 3):
                 raise ConfigError(loc.origin(file, "components", i, "fmi"), f"fmi must be 2 or 3, got {item['fmi']!r}")
             comp.fmi = item["fmi"]
         if "step" in item:
@@ -253,11 +251,13 @@ def load_toml(path: str | Path) -> System:
         raise ConfigError(Origin(file), "events must be an array of tables [[events]]")
     for i, item in enumerate(events):
         origin = loc.origin(file, "events", i)
+        if not isinstance(item, dict):
+            raise ConfigError(origin, f"each [[events]] entry must be a table, got {item!r}")
         _check_keys(item, EVENT_KEYS, origin, "[[events]]", lambda k: loc.origin(file, "events", i, k))
         if not isinstance(item.get("when"), str):
             raise ConfigError(origin, "the event has no 'when' condition (a string such as \"pg.walking < 0.5\")")
         ev = Event(when=item["when"], origin=loc.origin(file, "events", i, "when"), name=str(item.get("name", "")),
-                   once=bool(item.get("once", True)))
+                   once=_boolean(item.get("once", True), loc.origin(file, "events", i, "once"), "once"))
         sets = item.get("set", {})
         if not isinstance(sets, dict):
             raise ConfigError(origin, "set must be a table of \"comp.variable\" = value")
@@ -279,6 +279,7 @@ def load_toml(path: str | Path) -> System:
         if not isinstance(rec["signals"], list) or not all(isinstance(s, str) for s in rec["signals"]):
             raise ConfigError(loc.origin(file, "record", 0, "signals"), "signals must be a list of patterns")
         record.signals = rec["signals"]
+        record.signals_origin = loc.origin(file, "record", 0, "signals")
     if "format" in rec:
         if rec["format"] not in ("parquet", "csv"):
             raise ConfigError(loc.origin(file, "record", 0, "format"), "format must be 'parquet' or 'csv'")
@@ -287,6 +288,6 @@ def load_toml(path: str | Path) -> System:
         record.interval = _number(rec["interval"], loc.origin(file, "record", 0, "interval"), "interval",
                                   positive=True)
     if "rerun" in rec:
-        record.rerun = bool(rec["rerun"])
+        record.rerun = _boolean(rec["rerun"], loc.origin(file, "record", 0, "rerun"), "rerun")
     system.record = record
     return system

@@ -2,11 +2,51 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
 import casadi as ca
 import pytest
 
 from cosot.fmus.build import build
 from cosot.models.entity import CasadiKernel, Entity, Parameter, Port
+
+
+_PRIVATE_TMP: Path | None = None
+
+
+def pytest_configure(config):
+    """The test session's temporary files go to a folder of its own (TMPDIR, inherited by the commands the
+    tests start), so that what the session leaves behind can be counted without counting other sessions'.
+    pytest's own tmp_path folders stay where they were."""
+    global _PRIVATE_TMP
+    factory = getattr(config, "_tmp_path_factory", None)
+    if factory is not None:
+        factory.getbasetemp()
+    _PRIVATE_TMP = Path(tempfile.mkdtemp(prefix="cosot-tests-"))
+    os.environ["TMPDIR"] = str(_PRIVATE_TMP)
+    tempfile.tempdir = None  # gettempdir() reads TMPDIR again
+
+
+def _temporary_folders() -> set[str]:
+    """cosot's and FMPy's temporary folders (cosot-*, FMPy's and mkdtemp's tmp*, .extract-*) in gettempdir()."""
+    root = Path(tempfile.gettempdir())
+    return {p.name for p in root.iterdir() if p.is_dir() and p.name.startswith(("cosot", "tmp", ".extract-"))}
+
+
+@pytest.fixture(scope="session", autouse=True)
+def no_temporary_folder_left():
+    """Every temporary extraction goes away: the folders in gettempdir() after the whole session are those
+    before it (issue 15)."""
+    before = _temporary_folders()
+    yield
+    left = sorted(_temporary_folders() - before)
+    root = tempfile.gettempdir()
+    if _PRIVATE_TMP is not None and not left:
+        shutil.rmtree(_PRIVATE_TMP, ignore_errors=True)
+    assert not left, f"temporary folders left in {root}: {left}"
 
 
 def mass_damper_spec(name: str = "toy") -> Entity:

@@ -108,7 +108,7 @@ def _cosot(*args):
 def test_cli_check_gives_a_verdict(toy):
     proc = _cosot("check", str(toy.fmi2), str(toy.fmi3))
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stdout.count("OK (7/7 checks passed)") == 2
+    assert proc.stdout.count("OK (8/8 checks passed)") == 2
 
 
 def test_cli_check_reports_a_broken_fmu(tmp_path):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import shutil
 
 import fmpy
 import numpy as np
@@ -29,7 +30,7 @@ def test_validation_has_no_findings(toy, version):
 def test_cosot_check_passes(toy, version):
     findings = check_fmu(fmu_path(toy, version))
     assert all(f.ok for f in findings), [f for f in findings if not f.ok]
-    assert len(findings) == 7
+    assert len(findings) == 8  # the archive check (what cosot run refuses), validate_fmu, six FMI checks
 
 
 @pytest.mark.parametrize("version", [2, 3])
@@ -310,3 +311,4 @@ def test_fmi3_event_mode_round_trip(toy):
     fmu.doStep(0.01, 0.01)
     fmu.terminate()
     fmu.freeInstance()
+    shutil.rmtree(unzip, ignore_errors=True)

@@ -279,13 +279,26 @@ static int init(cs_instance *inst) {
         return 1;
     }
     compute_outputs(inst, s);
+    if (d->qpos[2] < p[CS_P_FALLEN_HEIGHT]) {
+        CS_LOG_ERROR(inst, "the robot fell while it settled before the start time (base height %.3g m < "
+                           "fallen_height %.3g m after %.3g s of settling): check its posture q0 and base_xy",
+                     d->qpos[2], p[CS_P_FALLEN_HEIGHT], p[CS_P_SETTLE_TIME]);
+        return 1;
+    }
     return 0;
 }
 
 static int step(cs_instance *inst, double t, double h) {
     plant *s = inst->kernel_mem;
     double dt = s->m->opt.timestep;
-    long n = lround(h / dt);
+    double steps = h / dt;
+    if (!(steps <= CS_MAX_SUBSTEPS)) { /* before lround, which would overflow */
+        CS_LOG_ERROR(inst, "a step of %.9g s needs %.3g physics steps of %.9g s (parameter 'timestep'), more "
+                           "than the maximum of %.0f per doStep: take a smaller communication step", h, steps, dt,
+                     CS_MAX_SUBSTEPS);
+        return 1;
+    }
+    long n = lround(steps);
     if (n < 1 || fabs((double)n * dt - h) > 1e-9 * h) {
         CS_LOG_ERROR(inst, "the communication step %.9g s is not a whole number of physics steps of %.9g s "
                            "(parameter 'timestep')", h, dt);

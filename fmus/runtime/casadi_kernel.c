@@ -58,6 +58,14 @@ static int init(cs_instance *inst) {
     return data_of(inst)->init.eval(ws->arg, ws->res, ws->iw, ws->w, 0);
 }
 
+/* The name of the parameter at index `offset` of p (the sub-step), for messages. */
+static const char *substep_name(const cs_instance *inst, int offset) {
+    const cs_model *m = inst->model;
+    for (int i = 0; i < m->nvars; i++)
+        if (m->vars[i].kind == CS_PARAMETER && m->vars[i].offset == offset) return m->vars[i].name;
+    return "substep";
+}
+
 static int step(cs_instance *inst, double t, double h) {
     const cs_casadi_kernel_data *d = data_of(inst);
     workspace *ws = inst->kernel_mem;
@@ -65,7 +73,15 @@ static int step(cs_instance *inst, double t, double h) {
     if (d->substep_param >= 0) {
         double substep = inst->p[d->substep_param];
         /* the tolerance keeps h = k * substep from rounding up to k + 1 */
-        n = (long)ceil(h / substep - 1e-9);
+        double steps = ceil(h / substep - 1e-9);
+        if (!(steps <= CS_MAX_SUBSTEPS)) { /* NaN too; checked before the cast, which would overflow */
+            CS_LOG_ERROR(inst, "a step of %.9g s needs %.3g sub-steps of %.9g s (parameter '%s'), more than the "
+                               "maximum of %.0f per doStep: take a smaller communication step or a larger '%s'",
+                         h, steps, substep, substep_name(inst, d->substep_param),
+                         CS_MAX_SUBSTEPS, substep_name(inst, d->substep_param));
+            return 1;
+        }
+        n = (long)steps;
         if (n < 1) n = 1;
     }
     ws->h = h / (double)n;

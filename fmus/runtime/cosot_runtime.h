@@ -85,7 +85,20 @@ typedef struct {
 
 typedef void (*cs_log_fn)(struct cs_instance *inst, cs_status status, const char *category, const char *message);
 
+/* Every live instance starts with this magic; cs_free clears it and keeps the freed instance's memory out
+ * of reuse for the next CS_QUARANTINE frees of the library, so a call on a freed instance (freeInstance
+ * twice included) finds no magic and answers an error (nothing can be logged: the importer's callbacks
+ * belong to the freed instance). Past that, the memory is released and such a call is undefined, as FMI
+ * says. */
+#define CS_INSTANCE_MAGIC 0x746f736fu
+#define CS_QUARANTINE 256
+
+/* The most sub-steps one doStep may take (a kernel's `substep` or the plant's `timestep`): a larger step
+ * is refused with an error naming the parameter, instead of running for hours uninterruptibly. */
+#define CS_MAX_SUBSTEPS 1000000.0
+
 typedef struct cs_instance {
+    uint32_t magic;                /* CS_INSTANCE_MAGIC while the instance lives */
     const cs_model *model;
     int fmi_version;               /* 2 or 3 */
     char *name;

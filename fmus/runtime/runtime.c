@@ -36,7 +36,7 @@ const char *cs_mode_name(cs_mode mode) {
 }
 
 cs_status cs_guard(cs_instance *inst, unsigned allowed, const char *function) {
-    if (!inst) return CS_ERROR;
+    if (!inst || inst->magic != CS_INSTANCE_MAGIC) return CS_ERROR; /* NULL, or freed: nobody to log to */
     if (inst->mode & allowed) return CS_OK;
     CS_LOG_ERROR(inst, "%s must not be called in state %s.", function, cs_mode_name(inst->mode));
     return CS_ERROR;
@@ -337,6 +337,7 @@ cs_instance *cs_instantiate(const cs_model *model, int fmi_version, const char *
     cs_instance *inst = calloc(1, sizeof *inst);
     if (!inst) return NULL;
     *inst = probe;
+    inst->magic = CS_INSTANCE_MAGIC;
     if (callbacks_size > sizeof inst->callbacks) callbacks_size = sizeof inst->callbacks;
     if (callbacks) memcpy(inst->callbacks, callbacks, callbacks_size);
     inst->log_callback = inst->callbacks;
@@ -360,8 +361,23 @@ cs_instance *cs_instantiate(const cs_model *model, int fmi_version, const char *
     return inst;
 }
 
+/* Freed instances, kept out of reuse (see CS_INSTANCE_MAGIC): a ring of the last CS_QUARANTINE, each
+ * released when a newer one takes its slot, and all when the library is unloaded. */
+static cs_instance *quarantine[CS_QUARANTINE];
+static unsigned quarantine_next;
+
+static void quarantine_put(cs_instance *inst) {
+    unsigned slot = __atomic_fetch_add(&quarantine_next, 1u, __ATOMIC_RELAXED) % CS_QUARANTINE;
+    free(__atomic_exchange_n(&quarantine[slot], inst, __ATOMIC_ACQ_REL));
+}
+
+__attribute__((destructor)) static void quarantine_release(void) {
+    for (unsigned i = 0; i < CS_QUARANTINE; i++) free(__atomic_exchange_n(&quarantine[i], NULL, __ATOMIC_ACQ_REL));
+}
+
 void cs_free(cs_instance *inst) {
-    if (!inst) return;
+    if (!inst || inst->magic != CS_INSTANCE_MAGIC) return; /* NULL, or freed already */
+    inst->magic = 0;
     if (inst->model->kernel->destroy && inst->kernel_mem) inst->model->kernel->destroy(inst);
     free(inst->x);
     free(inst->u);
@@ -369,7 +385,11 @@ void cs_free(cs_instance *inst) {
     free(inst->y);
     free(inst->resource_dir);
     free(inst->name);
-    free(inst);
+    inst->x = inst->u = inst->p = inst->y = NULL;
+    inst->resource_dir = inst->name = NULL;
+    inst->kernel_mem = NULL;
+    inst->mode = 0;
+    quarantine_put(inst);
 }
 
 cs_status cs_setup(cs_instance *inst, double start, int stop_defined, double stop) {
