@@ -82,9 +82,23 @@ def cached_extraction(path: Path, extract) -> Path | None:
     return folder
 
 
+STALE_EXTRACTION = 3600.0
+"""Seconds after which a temporary ``.extract-*`` folder in the cache is a killed process's leftover."""
+
+
 def _evict(parent: Path) -> None:
+    """Keep the FMU_ENTRIES most recently used entries; remove the leftovers of killed extractions."""
+    import time
+
     entries = []
     for child in parent.iterdir():
+        if child.name.startswith(".extract-"):
+            try:
+                if time.time() - child.stat().st_mtime > STALE_EXTRACTION:
+                    shutil.rmtree(child, ignore_errors=True)
+            except OSError:
+                pass
+            continue
         marker = child / ".complete"
         if marker.is_file():
             entries.append((marker.stat().st_mtime_ns, child))

@@ -591,3 +591,14 @@ def test_calls_after_free_instance_are_errors(toy, version):
     assert terminate(c) == 3
     inst.free()  # removes its extraction
     np.testing.assert_equal(value[0], 0.0)
+
+
+def test_the_fmu_cache_removes_a_killed_extraction(toy, tmp_path, monkeypatch):
+    """An extraction a killed process left in the FMU cache (.extract-*) goes at the next extraction."""
+    monkeypatch.setenv("COSOT_CACHE_DIR", str(tmp_path / "cache"))
+    stale = tmp_path / "cache" / "fmu" / ".extract-killed"
+    stale.mkdir(parents=True)
+    os.utime(stale, (time.time() - 7200, time.time() - 7200))
+    load_system(write(tmp_path, toml(toy.fmi2))).run()
+    assert not stale.exists()
+    assert [p.name for p in (tmp_path / "cache" / "fmu").iterdir() if p.name.startswith(".")] == []
