@@ -13,7 +13,7 @@ from pathlib import Path
 from .limits import check_timing, out_folder_problem, run_name
 from .master import Master, RunResult
 from .plan import build_plan, remove_dirs
-from .recorder import write_summary
+from .recorder import RunFolder, write_summary
 from .system import ConfigError, Origin, System
 
 
@@ -83,7 +83,8 @@ class LoadedSystem:
         return LoadedSystem(s, self.command_parsers)
 
     def run(self, out: str | Path | None = None, *, progress: bool = False, init_cache: bool | None = None,
-            reports: str = "wait", **overrides) -> RunResult:
+            reports: str = "wait", force: bool = False, timeout_step: float | None = None,
+            **overrides) -> RunResult:
         """Run; with ``out`` a run folder is written (traces, config copy, summary.json, .rrd).
 
         ``init_cache``: restore expensive initializations (the plant's settling) made before with the same
@@ -109,16 +110,31 @@ class LoadedSystem:
             raise
         master.init_cache = init_cache
         folder = Path(out) if out is not None else None
+        run_folder = None  # a non-empty folder refused unless force, run.lock, summary.json "running" (recorder.py)
         if folder is not None:
-            folder.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(system.source, folder / system.source.name)
-            _copy_includes(system, folder)
-        result = master.run(folder, progress=progress)
-        result.summary["versions"] = _versions()
-        result.summary["config"] = str(system.source)
-        result.summary["init_cache"] = getattr(master, "init_cache_outcome", {})
-        if folder is not None:
-            write_summary(folder, result.summary)
+            try:
+                run_folder = RunFolder(folder, force=force, system=system.name, config=str(system.source),
+                                       start_time=system.start_time, stop_time=system.stop_time, step=system.step)
+            except BaseException:
+                remove_dirs(plan.unzip_dirs)
+                raise
+            master.crash_report = (run_folder.summary_fd, run_folder.crash_head())
+        try:
+            if folder is not None:
+                shutil.copy2(system.source, folder / system.source.name)
+                _copy_includes(system, folder)
+            result = master.run(folder, progress=progress, timeout_step=timeout_step)
+            result.summary["versions"] = _versions()
+            result.summary["config"] = str(system.source)
+            result.summary["init_cache"] = getattr(master, "init_cache_outcome", {})
+            if run_folder is not None:
+                run_folder.write_summary(result.summary)
+        finally:
+            if run_folder is not None:
+                run_folder.release()
+        # what follows the run: not after a signal (the user wants out) nor into an unwritable folder
+        if folder is not None and result.status not in ("interrupted", "terminated") and \
+                os.access(folder, os.W_OK | os.X_OK):
             from .postrun import finish_run_folder
 
             result.reports = finish_run_folder(folder, result, plan, rerun=rerun, mode=reports)

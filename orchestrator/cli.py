@@ -104,7 +104,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else default_run_folder(system.name)
         # the post-run steps (orchestrator/postrun.py): walking figures, then recording.rrd, scene.rrd and
         # report.html from a detached process
-        result = system.run(out, progress=True, reports="wait" if args.wait else "background")
+        result = system.run(out, progress=True, reports="wait" if args.wait else "background", force=args.force,
+                            timeout_step=args.timeout_step)
     except ConfigError as exc:
         print(f"cosot run: {exc}", file=sys.stderr)
         return 2
@@ -133,8 +134,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(f"rerun recording: {rrd}  (open with: rerun {rrd})")
     if result.error is not None:
         print(f"cosot run: {result.error}", file=sys.stderr)
-        return 130 if result.status == "interrupted" else 1
+        return EXIT_STATUS.get(result.status, 1)
     return 0
+
+
+EXIT_STATUS = {"ok": 0, "error": 1, "timeout": 124, "interrupted": 130, "terminated": 143}
+"""`cosot run`'s exit status per run status (README, "Run folders"); 2 is a refused config or run folder"""
+
+
+def _seconds(text: str) -> float:
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"'{text}' is not a positive number of seconds")
+    return value
 
 
 def _cmd_graph(args: argparse.Namespace) -> int:
@@ -268,6 +285,10 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--step", type=float, help="macro step [s]")
     r.add_argument("--master", choices=["gauss-seidel", "jacobi"], help="evaluation order")
     r.add_argument("--no-build", action="store_true", help="do not (re)build cosot's FMUs first")
+    r.add_argument("--force", action="store_true",
+                   help="run into an existing non-empty run folder (the previous run's outputs are removed)")
+    r.add_argument("--timeout-step", type=_seconds, metavar="SECONDS",
+                   help="fail the run (status timeout) when one component's set/doStep/get takes longer")
     r.add_argument("--wait", action="store_true",
                    help="return once recording.rrd and scene.rrd are written (default: they are written in the "
                         "background, RUN_DIR/reports.json when done)")

@@ -13,6 +13,7 @@ import ctypes
 import functools
 import math
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +27,7 @@ from .fmu import Port
 from .graph import algebraic_loops, format_cycle, gauss_seidel_order
 from .native import CsFailure, CsUnit, Phase, load_stepper
 from .plan import Link, Plan, Setting, Unit, make_setting, recorded, remove_dirs
-from .recorder import Recorder
+from .recorder import Recorder, RecordingError
 from .system import ConfigError, Connection, Event, ParamKey
 
 FMI_STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
@@ -42,7 +43,7 @@ class SimulationError(RuntimeError):
 
 @dataclass
 class RunResult:
-    status: str  # "ok", "error", "interrupted"
+    status: str  # "ok", "error", "interrupted", "terminated", "timeout" (README, "Run folders")
     folder: Path | None
     time: np.ndarray
     traces: dict[str, np.ndarray]
@@ -340,9 +341,10 @@ class Master:
                         take(V, fu.gather, out=fu.ubuf)
                     else:
                         memmove(*fu.copy)
-        for fu in self._fast:
+        for k, fu in enumerate(self._fast):
             if n % fu.rate:
                 continue
+            self._py_unit = k
             t0 = clock()
             if fu.n_in:
                 if not jacobi:
@@ -361,6 +363,7 @@ class Master:
                 if status > 1:
                     raise self._failure(fu.unit, t, Phase.GET, status)
             fu.wall += clock() - t0
+        self._py_unit = -1
 
     def _iterated_step(self, n: int, t: float) -> None:
         """Fixed-point iteration of one macro step: roll every FMU back and redo it with the newest outputs."""
@@ -394,26 +397,78 @@ class Master:
         raise SimulationError(f"signal '{name}' is not finite ({outputs[k]}) at t = {t:.6g} s", unit.name, t,
                               unit.slave.last_messages())
 
-    def run(self, folder: Path | None, progress: bool = True) -> RunResult:
+    def run(self, folder: Path | None, progress: bool = True, timeout_step: float | None = None) -> RunResult:
+        """The run, in a worker thread supervised by supervise.py: SIGINT/SIGTERM end it as ``interrupted``/
+        ``terminated`` after the current macro step, ``timeout_step`` [s] limits each set/doStep/get
+        (``timeout``), and a run stuck in an FMU is taken over and returned all the same."""
+        from .supervise import Supervisor
+
+        return Supervisor(self, timeout_step).run(lambda: self._run(folder, progress))
+
+    # what the supervisor reads and sets (supervise.py)
+    stop_request: str | None = None  # "interrupted", "terminated" or "timeout": end after this macro step
+    stop_detail: tuple[str, str | None] | None = None  # (message, component) of the request
+    crash_report: tuple[int, bytes] | None = None  # (summary.json's fd, head): stepper.c's report of a crash
+    _step_n = -1  # the macro step in progress
+    _position = None  # stepper.c's (cs_current_unit, cs_current_step), when the C loop runs
+    _py_unit = -1  # the Python loop's unit in set/doStep/get (index into self._fast), -1 between
+
+    def position(self) -> tuple[int, int]:
+        """(macro step, index into self._fast of the unit in set/doStep/get or -1): where the loop is."""
+        if self._cs_units is not None and self._position is not None:
+            unit, step = self._position
+            return int(step.value), int(unit.value)
+        return self._step_n, self._py_unit
+
+    def unit_at(self, k: int) -> str:
+        return self._fast[k].unit.name if 0 <= k < len(self._fast) else "?"
+
+    def _arm_crash_report(self) -> None:
+        if self.crash_report is None or self._stepper is None:
+            return
+        import json
+
+        fd, head = self.crash_report
+        names = [json.dumps(self.plan.units[i].name).encode() for i in self.order]
+        if self._stepper.cs_crash_arm(fd, head, (ctypes.c_char_p * max(1, len(names)))(*names), len(names)) == 0:
+            self._crash_armed = True
+
+    def _disarm_crash_report(self) -> None:
+        if getattr(self, "_crash_armed", False):
+            self._stepper.cs_crash_disarm()
+            self._crash_armed = False
+
+    def _run(self, folder: Path | None, progress: bool) -> RunResult | None:
+        from .native import current_position
+
         plan, system = self.plan, self.plan.system
         indices = recorded(plan)
         names = [plan.signal_names[i] for i in indices]
-        rec = Recorder(folder, names, indices, system.record.format, system.record.rerun, system.name) \
-            if folder else _MemoryRecorder(names, indices)
-        every = 1 if system.record.interval is None else max(1, int(round(system.record.interval / self.h)))
-        n_steps = int(round((system.stop_time - system.start_time) / self.h))
-        status, error = "ok", None
-        wall0 = time.perf_counter()
+        self._position = current_position(self._stepper) if self._stepper is not None else None
+        self._end_lock = threading.Lock()
+        self._ended = False
+        self._wall0 = wall0 = time.perf_counter()
+        self._loop0 = loop0 = None
         t = system.start_time
+        status, error = "ok", None
+        rec = None
         bar = _Progress(system.stop_time - system.start_time, enabled=progress)
-        loop0 = None
         try:
+            rec = Recorder(folder, names, indices, system.record.format, system.record.rerun, system.name) \
+                if folder else _MemoryRecorder(names, indices)
+            self._rec = rec
+            every = 1 if system.record.interval is None else max(1, int(round(system.record.interval / self.h)))
+            n_steps = int(round((system.stop_time - system.start_time) / self.h))
+            self._arm_crash_report()
             self._initialize()
             rec.record(t, self.V)
-            loop0 = time.perf_counter()
+            self._loop0 = loop0 = time.perf_counter()
             step = self._iterated_step if self.iterate else \
                 (self._native_step if self._cs_units is not None else self._macro_step)
             for n in range(n_steps):
+                if self.stop_request is not None:
+                    break
+                self._step_n = n
                 step(n, t)
                 t = system.start_time + (n + 1) * self.h
                 self._check_finite(t)
@@ -426,6 +481,10 @@ class Master:
                     rec.record(t, self.V)
                 if (n & 255) == 0:
                     bar.update(t - system.start_time)
+            if self.stop_request is not None:
+                status, error = self._stopped(t)
+        except RecordingError as exc:
+            status, error = "error", SimulationError(str(exc), None, t)
         except SimulationError as exc:
             status, error = "error", exc
             if exc.time is None:
@@ -439,17 +498,74 @@ class Master:
                                     (f" (component '{failing.name}': {failing.slave.last_messages()})" if failing else ""),
                                     failing.name if failing else None, t, failing.slave.last_messages() if failing else "")
         finally:
+            bar.close()
+            with self._end_lock:
+                taken, self._ended = self._ended, True
+            if taken:  # the supervisor ended the run while an FMU hung; it has come back since: free the FMUs
+                for unit in plan.units:
+                    unit.slave.terminate_and_free()
+                return None
+            self._step_n = -1
             loop = time.perf_counter() - loop0 if loop0 is not None else 0.0
             self._collect_walls()
-            bar.close()
-            rec.close()
-            for unit in plan.units:
-                unit.slave.terminate_and_free()
-            remove_dirs(plan.unzip_dirs)
+            try:
+                if rec is not None:
+                    rec.close()
+            except RecordingError as exc:
+                if status == "ok":
+                    status, error = "error", SimulationError(str(exc), None, t)
+            finally:
+                self._disarm_crash_report()
+                for unit in plan.units:
+                    unit.slave.terminate_and_free()
+                remove_dirs(plan.unzip_dirs)
         wall = time.perf_counter() - wall0
         times, traces = rec.traces()
         summary = self._summary(status, error, t, wall, loop)
         return RunResult(status, folder, times, traces, summary, error)
+
+    def _stopped(self, t: float) -> tuple[str, SimulationError]:
+        status = self.stop_request
+        message, component = self.stop_detail or (status, None)
+        if status == "timeout":
+            return status, SimulationError(f"{message} at t = {t:.6g} s", component, t)
+        return status, SimulationError(f"{status} at t = {t:.6g} s" + (f": {message}" if self.stop_detail else ""),
+                                       component, t)
+
+    def take_over(self) -> RunResult | None:
+        """End the run from the supervisor's thread while the worker is stuck in an FMU: the traces so far
+        written, the extractions removed, the instances left alone (one is in use). None when the worker
+        has reached the end of the run itself (it returns the result)."""
+        lock = getattr(self, "_end_lock", None)
+        if lock is None:
+            return None
+        with lock:
+            if self._ended:
+                return None
+            self._ended = True
+        system = self.plan.system
+        n, k = self.position()
+        t = system.start_time + max(0, n) * self.h
+        status = self.stop_request or "interrupted"
+        if k >= 0 and self.stop_detail is None:
+            self.stop_detail = (f"component '{self.unit_at(k)}' did not return from doStep", self.unit_at(k))
+        status, error = self._stopped(t)
+        loop = time.perf_counter() - self._loop0 if self._loop0 is not None else 0.0
+        rec = getattr(self, "_rec", None)
+        try:
+            if rec is not None:
+                rec.close()
+        except RecordingError as exc:
+            error = SimulationError(f"{error}; {exc}", error.component, t)
+        finally:
+            self._disarm_crash_report()
+            remove_dirs(self.plan.unzip_dirs)
+        self._collect_walls()
+        wall = time.perf_counter() - self._wall0
+        times, traces = rec.traces() if rec is not None else (np.empty(0), {})
+        summary = self._summary(status, error, t, wall, loop)
+        return RunResult(status, rec.folder if rec is not None and hasattr(rec, "folder") else None, times, traces,
+                         summary, error)
 
     def _summary(self, status: str, error: SimulationError | None, t: float, wall: float, loop: float) -> dict:
         plan = self.plan

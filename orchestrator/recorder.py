@@ -4,6 +4,20 @@ Rows are collected in a preallocated block and written out block by block, so
 a run that fails keeps everything up to its last recorded step, and the step
 loop pays one ``numpy.take`` per recorded row.
 
+Crash safety. Each block of a Parquet run is one closed Parquet file,
+``traces.parts/part-NNNNNN.parquet``, written under a dot-name, fsynced and
+renamed into place (then the folder fsynced): whatever kills the process (an
+FMU's segfault, kill -9, power loss), the parts up to the last flushed block
+read. When the run ends in any way the process survives (ok, error,
+interrupted, terminated, timeout), ``close`` writes the whole run, partial
+last block included, as ``traces.parquet`` (atomically, by rename) and
+removes the parts. :func:`read_traces` reads either. A CSV run appends each
+block and fsyncs it; a torn last line is dropped by :func:`read_traces`.
+:class:`RunFolder` is the folder's life: refusal of a non-empty folder
+(unless forced), ``run.lock``, summary.json (``running`` from the start, kept
+open so that it can be rewritten when the folder turns unwritable, and by
+stepper.c's crash handler).
+
 In the rerun recording each port is one entity on the ``time`` timeline: a
 scalar port ``comp.port`` is ``signals/comp/port`` with one series, the
 recorded elements ``comp.port[i]`` of a vector port are ``signals/comp/port``
@@ -13,34 +27,107 @@ so a block costs one ``send_columns`` per port, not one per element.
 
 from __future__ import annotations
 
+import csv
+import datetime
+import io
 import json
+import os
 import re
+import shutil
+import threading
 from pathlib import Path
 
 import numpy as np
 
+from .system import ConfigError
+
 BLOCK = 2048
+"""rows per block (COSOT_RECORD_BLOCK overrides it, for tests that want frequent flushes)"""
+PARQUET_OPTIONS = {"use_dictionary": False}
+"""float time series: dictionary encoding (pyarrow's default) costs 5x the rest of a block's write and
+rarely pays (a constant column compresses as well plain, through snappy)"""
+PARTS = "traces.parts"
+LOCK = "run.lock"
+SUMMARY = "summary.json"
+OUTPUTS = ("traces.parquet", "traces.csv", PARTS, SUMMARY, "recording.rrd", "scene.rrd", "reports.json",
+           "reports.log", "report.html", "figures", "graph.dot")
+"""what a run writes into its folder: what ``force`` removes from a folder run into before"""
 _ELEMENT = re.compile(r"(.+)\[\d+\]")
+
+
+class RecordingError(OSError):
+    """The run folder cannot be written (unwritable, removed, disk full)."""
+
+
+class RunFolderError(ConfigError):
+    """A run folder that cannot be used: not empty (without force), in use by another run, or not a folder."""
+
+    def __init__(self, message: str):
+        super().__init__(None, message)
+
+
+def block_size() -> int:
+    value = os.environ.get("COSOT_RECORD_BLOCK")
+    try:
+        return max(1, int(value)) if value else BLOCK
+    except ValueError:
+        return BLOCK
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """``path`` holds either its old content or ``data``, whatever happens (write, fsync, rename, fsync)."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise
+    _fsync_dir(path.parent)
 
 
 class Recorder:
     def __init__(self, folder: Path, names: list[str], indices: np.ndarray, fmt: str = "parquet",
-                 rerun: bool = True, recording_name: str = "cosot"):
+                 rerun: bool = True, recording_name: str = "cosot", durable: bool | None = None):
         self.folder = folder
         self.names = names
         self.indices = indices
         self.fmt = fmt
-        self.block = np.empty((BLOCK, 1 + len(names)))
+        self.block = np.empty((block_size(), 1 + len(names)))
         self.rows = 0
         self.total_rows = 0
-        self.blocks: list[np.ndarray] = []  # kept in memory for the Python API's result
-        self._parquet = None
+        self.blocks: list[np.ndarray] = []  # kept in memory for the Python API's result and the final file
+        self.parts = 0  # parts written
+        self.durable = os.environ.get("COSOT_RECORD_FSYNC", "1") != "0" if durable is None else durable
+        self.closed = False
+        self.error: RecordingError | None = None  # the first write that failed
+        self._lock = threading.Lock()  # flush and close: the master's takeover may close from another thread
         self._csv = None
         self._rerun = None
         folder.mkdir(parents=True, exist_ok=True)
         if fmt == "parquet":  # imported here, not at the first flush inside the step loop
             import pyarrow.parquet  # noqa: F401
         self.traces_path = folder / ("traces.parquet" if fmt == "parquet" else "traces.csv")
+        self.parts_dir = folder / PARTS
         self.rrd_path = folder / "recording.rrd" if rerun else None
         if rerun:
             import rerun as rr
@@ -58,37 +145,70 @@ class Recorder:
         self.block[r, 0] = t
         V.take(self.indices, out=self.block[r, 1:])
         self.rows = r + 1
-        if self.rows == BLOCK:
+        if self.rows == len(self.block):
             self.flush()
 
     def flush(self) -> None:
-        if self.rows == 0:
-            return
-        data = self.block[: self.rows].copy()
-        self.blocks.append(data)
-        self.total_rows += self.rows
-        self.rows = 0
-        if self.fmt == "parquet":
-            self._write_parquet(data)
-        else:
-            self._write_csv(data)
-        if self._rerun is not None:
-            self._write_rerun(data)
+        with self._lock:
+            if self.closed:
+                self.rows = 0  # a run taken over (master.py): nothing more is written
+                return
+            if self.rows == 0:
+                return
+            data = self.block[: self.rows].copy()
+            self.blocks.append(data)
+            self.total_rows += self.rows
+            self.rows = 0
+            if self.error is not None:  # the folder failed before: keep the rows in memory only
+                return
+            try:
+                if self.fmt == "parquet":
+                    self._write_part(data)
+                else:
+                    self._write_csv(data)
+            except OSError as exc:
+                self.error = RecordingError(exc.errno, f"cannot write the traces into {self.folder}: "
+                                                       f"{exc.strerror or exc}")
+                raise self.error from None
+            if self._rerun is not None:
+                self._write_rerun(data)
 
-    def _write_parquet(self, data: np.ndarray) -> None:
+    def _table(self, data: np.ndarray):
         import pyarrow as pa
+
+        return pa.table({name: data[:, i] for i, name in enumerate(["time", *self.names])})
+
+    def _write_part(self, data: np.ndarray) -> None:
         import pyarrow.parquet as pq
 
-        table = pa.table({name: data[:, i] for i, name in enumerate(["time", *self.names])})
-        if self._parquet is None:
-            self._parquet = pq.ParquetWriter(str(self.traces_path), table.schema)
-        self._parquet.write_table(table)
+        if self.parts == 0:
+            self.parts_dir.mkdir(exist_ok=True)
+            if self.durable:
+                _fsync_dir(self.folder)
+        name = f"part-{self.parts:06d}.parquet"
+        tmp = self.parts_dir / f".{name}.tmp"
+        with open(tmp, "wb") as f:
+            pq.write_table(self._table(data), f, **PARQUET_OPTIONS)
+            if self.durable:
+                f.flush()
+                os.fsync(f.fileno())
+        os.replace(tmp, self.parts_dir / name)
+        if self.durable:
+            _fsync_dir(self.parts_dir)
+        self.parts += 1
 
     def _write_csv(self, data: np.ndarray) -> None:
         if self._csv is None:
-            self._csv = open(self.traces_path, "w")
-            self._csv.write(",".join(["time", *self.names]) + "\n")
-        np.savetxt(self._csv, data, delimiter=",", fmt="%.17g")
+            self._csv = open(self.traces_path, "w", newline="")
+            header = io.StringIO()
+            csv.writer(header, lineterminator="\n").writerow(["time", *self.names])
+            self._csv.write(header.getvalue())
+        text = io.StringIO()
+        np.savetxt(text, data, delimiter=",", fmt="%.17g")
+        self._csv.write(text.getvalue())
+        self._csv.flush()
+        if self.durable:
+            os.fsync(self._csv.fileno())
 
     def _write_rerun(self, data: np.ndarray) -> None:
         rr = self._rr
@@ -98,21 +218,52 @@ class Recorder:
                             recording=self._rerun)
 
     def close(self) -> None:
-        self.flush()
-        if self._parquet is not None:
-            self._parquet.close()
-            self._parquet = None
-        elif self.fmt == "parquet" and not self.traces_path.exists():
-            self._write_parquet(np.empty((0, 1 + len(self.names))))
-            self._parquet.close()
-            self._parquet = None
-        if self._csv is not None:
-            self._csv.close()
-            self._csv = None
-        if self._rerun is not None:
-            self._rerun.flush()
-            self._rerun.disconnect()
-            self._rerun = None
+        """Flush the last rows, then the whole run as traces.parquet (the parts removed), or close the CSV.
+        Idempotent; raises RecordingError when the folder cannot be written (the parts stay then)."""
+        try:
+            self.flush()
+        except RecordingError:
+            pass
+        with self._lock:
+            if self.closed:
+                return
+            self.closed = True
+            try:
+                if self.fmt == "parquet" and self.error is None:
+                    self._write_final()
+            except OSError as exc:
+                self.error = RecordingError(exc.errno, f"cannot write {self.traces_path}: {exc.strerror or exc}")
+            finally:
+                if self._csv is not None:
+                    try:
+                        self._csv.close()
+                    except OSError:
+                        pass
+                    self._csv = None
+                if self._rerun is not None:
+                    self._rerun.flush()
+                    self._rerun.disconnect()
+                    self._rerun = None
+        if self.error is not None:
+            raise self.error
+
+    def _write_final(self) -> None:
+        import pyarrow.parquet as pq
+
+        tmp = self.folder / ".traces.parquet.tmp"
+        data = self.blocks or [np.empty((0, 1 + len(self.names)))]
+        with open(tmp, "wb") as f:
+            writer = pq.ParquetWriter(f, self._table(data[0]).schema, **PARQUET_OPTIONS)
+            for block in data:
+                writer.write_table(self._table(block))
+            writer.close()
+            if self.durable:
+                f.flush()
+                os.fsync(f.fileno())
+        os.replace(tmp, self.traces_path)
+        if self.durable:
+            _fsync_dir(self.folder)
+        shutil.rmtree(self.parts_dir, ignore_errors=True)
 
     def traces(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         data = np.concatenate(self.blocks + [self.block[: self.rows]]) if (self.blocks or self.rows) else \
@@ -135,6 +286,185 @@ def _rerun_entities(names: list[str]) -> list[tuple[str, int | list[int], list[s
 
 
 def write_summary(folder: Path, summary: dict) -> Path:
-    path = folder / "summary.json"
-    path.write_text(json.dumps(summary, indent=2, sort_keys=False, default=str) + "\n")
+    """summary.json, atomically (a reader sees the old one or the new one, never half of one)."""
+    path = folder / SUMMARY
+    write_atomic(path, (json.dumps(summary, indent=2, sort_keys=False, default=str) + "\n").encode())
     return path
+
+
+def read_traces(folder: str | Path):
+    """A run folder's traces as one pyarrow Table (column ``time`` first), however the run ended:
+    ``traces.parquet`` (any end the process survived), else the parts of a run that died (every row up
+    to its last flushed block; an unreadable last part is left out), else ``traces.csv`` (a torn last
+    line dropped)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    folder = Path(folder)
+    final = folder / "traces.parquet"
+    if final.exists():
+        return pq.read_table(final)
+    parts = sorted((folder / PARTS).glob("part-*.parquet"))
+    if parts:
+        tables = []
+        for part in parts:
+            try:
+                tables.append(pq.read_table(part))
+            except (OSError, pa.ArrowException):
+                break
+        if tables:
+            return pa.concat_tables(tables)
+    text = folder / "traces.csv"
+    if text.exists():
+        return _read_csv(text)
+    raise FileNotFoundError(f"{folder}: no traces (traces.parquet, {PARTS}/ or traces.csv)")
+
+
+def _read_csv(path: Path):
+    import pyarrow as pa
+
+    raw = path.read_bytes()
+    reader = csv.reader(io.StringIO(raw.decode("utf-8"), newline=""))
+    try:
+        header = next(reader)
+    except StopIteration:
+        raise FileNotFoundError(f"{path}: empty") from None
+    # the rows: numbers only; a torn last line (no newline yet) is not a row
+    body_start = _csv_header_end(raw)
+    body = raw[body_start:]
+    body = body[: body.rfind(b"\n") + 1]
+    rows = [line.split(b",") for line in body.splitlines() if line]
+    rows = [r for r in rows if len(r) == len(header)]
+    data = np.array(rows, dtype=float).reshape(len(rows), len(header)) if rows else np.empty((0, len(header)))
+    return pa.table({name: data[:, i] for i, name in enumerate(header)})
+
+
+def _csv_header_end(raw: bytes) -> int:
+    """The offset just past the header record (quoted names may hold newlines)."""
+    quoted = False
+    for i, b in enumerate(raw):
+        if b == 0x22:  # '"'
+            quoted = not quoted
+        elif b == 0x0A and not quoted:
+            return i + 1
+    return len(raw)
+
+
+def _pid_alive(pid) -> bool:
+    try:
+        os.kill(int(pid), 0)
+    except (OSError, ValueError, TypeError):
+        return False
+    return True
+
+
+def _locked(folder: Path) -> int | None:
+    """The pid holding the folder's run.lock, or None when no live run holds it."""
+    import fcntl
+
+    path = folder / LOCK
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError:
+            text = os.pread(fd, 32, 0).decode(errors="replace").strip()
+            return int(text) if text.isdigit() else -1
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
+
+
+def read_summary(folder: str | Path) -> dict:
+    """A run folder's summary.json. A run that died without a word (kill -9, power loss) left its
+    ``running`` summary: its status is given as ``killed`` (``running`` while its process still holds
+    the lock). A crash report (status ``crashed``, from stepper.c) gets its ``time`` from its step."""
+    folder = Path(folder)
+    summary = json.loads((folder / SUMMARY).read_text())
+    if summary.get("status") == "running" and _locked(folder) is None:
+        summary["status"] = "killed"
+        summary.setdefault("error", {"message": "the run ended without writing its summary (killed by SIGKILL, "
+                                                "power loss, or a crash outside cosot's report)",
+                                     "component": None})
+    if summary.get("status") == "crashed" and summary.get("crashed_step", -1) >= 0 and "step" in summary:
+        summary["simulated_time"] = summary["crashed_step"] * summary["step"]  # the steps completed
+        summary.setdefault("error", {})["time"] = summary["start_time"] + summary["simulated_time"]
+    return summary
+
+
+class RunFolder:
+    """A run folder's life: refused if not empty (unless ``force``: the previous run's outputs removed),
+    locked by ``run.lock`` (flock: a run killed leaves no live lock), summary.json ``running`` from the start
+    (kept open: :meth:`write_summary` falls back to writing through it when the folder turns unwritable,
+    and stepper.c's crash report writes through it)."""
+
+    def __init__(self, path: str | Path, *, force: bool = False, system: str = "", config: str = "",
+                 start_time: float = 0.0, stop_time: float = 0.0, step: float = 0.0):
+        import fcntl
+
+        self.path = path = Path(path)
+        if path.exists() and not path.is_dir():
+            raise RunFolderError(f"run folder {path} exists and is not a folder")
+        if path.is_dir():
+            pid = _locked(path)
+            if pid is not None:
+                raise RunFolderError(f"run folder {path} is in use by another run (pid {pid})")
+            if not force and any(path.iterdir()):
+                raise RunFolderError(f"run folder {path} exists and is not empty (use --force, or force=True, "
+                                     "to run into it again)")
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+            self._lock_fd = os.open(path / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise RunFolderError(f"run folder {path}: {exc.strerror or exc}") from None
+        try:
+            fcntl.flock(self._lock_fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(self._lock_fd)
+            raise RunFolderError(f"run folder {path} is in use by another run") from None
+        os.ftruncate(self._lock_fd, 0)
+        os.pwrite(self._lock_fd, f"{os.getpid()}\n".encode(), 0)
+        if force:
+            for name in OUTPUTS:
+                target = path / name
+                if target.is_dir() and not target.is_symlink():
+                    shutil.rmtree(target, ignore_errors=True)
+                elif target.exists() or target.is_symlink():
+                    target.unlink()
+            for tmp in path.glob(".*.tmp"):
+                tmp.unlink(missing_ok=True)
+        self.head = {"system": system, "status": "running", "pid": os.getpid(),
+                     "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                     "config": config, "start_time": start_time, "stop_time": stop_time, "step": step}
+        write_summary(path, self.head)
+        self.summary_fd = os.open(path / SUMMARY, os.O_RDWR)
+
+    def crash_head(self) -> bytes:
+        """The crash report's head: the summary so far with status ``crashed``, without its closing brace."""
+        text = json.dumps({**self.head, "status": "crashed"}, default=str)
+        return text[:-1].encode()
+
+    def write_summary(self, summary: dict) -> None:
+        data = (json.dumps(summary, indent=2, sort_keys=False, default=str) + "\n").encode()
+        try:
+            write_atomic(self.path / SUMMARY, data)
+        except OSError:  # the folder cannot take a new file: rewrite the one opened at the start
+            os.ftruncate(self.summary_fd, 0)
+            os.pwrite(self.summary_fd, data, 0)
+            os.fsync(self.summary_fd)
+
+    def release(self) -> None:
+        if self.summary_fd is not None:
+            os.close(self.summary_fd)
+            self.summary_fd = None
+        if self._lock_fd is not None:
+            try:
+                (self.path / LOCK).unlink()
+            except OSError:
+                pass
+            os.close(self._lock_fd)
+            self._lock_fd = None

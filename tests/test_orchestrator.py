@@ -309,7 +309,7 @@ fmu = "{toys['clock'].fmi2}"
     proc = subprocess.Popen([sys.executable, "-m", "cosot.orchestrator.cli", "run", str(config), "--out", str(out),
                              "--no-build"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
-    while not (out / "traces.parquet").exists() and time.time() < deadline:  # the first block is written
+    while not (out / "traces.parts").exists() and time.time() < deadline:  # the first block is written
         time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)

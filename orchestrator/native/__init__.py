@@ -21,7 +21,7 @@ from ctypes import POINTER, c_double, c_int, c_long, c_size_t, c_void_p
 from pathlib import Path
 
 SOURCE = Path(__file__).resolve().parent / "stepper.c"
-CFLAGS = ("-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC", "-std=c11", "-D_POSIX_C_SOURCE=199309L")
+CFLAGS = ("-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC", "-std=c11", "-D_POSIX_C_SOURCE=200809L")
 _LIB: ctypes.CDLL | None = None
 _BUILD_ERROR: str | None = None  # why stepper.c did not build in this process (tried once)
 _WARNED = False
@@ -137,7 +137,15 @@ def _load(path: Path) -> ctypes.CDLL:
     check_layout(lib)
     lib.cs_macro_step.argtypes = [POINTER(CsUnit), c_int, c_void_p, c_int, POINTER(CsFailure), c_long, c_double]
     lib.cs_macro_step.restype = c_int
+    lib.cs_crash_arm.argtypes, lib.cs_crash_arm.restype = [c_int, ctypes.c_char_p, POINTER(ctypes.c_char_p), c_int], c_int
+    lib.cs_crash_disarm.argtypes, lib.cs_crash_disarm.restype = [], None
+    lib.cs_crash_altstack.argtypes, lib.cs_crash_altstack.restype = [], c_int
     return lib
+
+
+def current_position(lib: ctypes.CDLL) -> tuple[ctypes.c_int, ctypes.c_long]:
+    """stepper.c's cs_current_unit (the unit in set/doStep/get, -1 between macro steps) and cs_current_step."""
+    return c_int.in_dll(lib, "cs_current_unit"), c_long.in_dll(lib, "cs_current_step")
 
 
 def check_layout(lib: ctypes.CDLL, unit: type = CsUnit, failure: type = CsFailure) -> None:
@@ -153,4 +161,4 @@ def check_layout(lib: ctypes.CDLL, unit: type = CsUnit, failure: type = CsFailur
             f"cs_failure: {c_layout[2]} bytes, mirror {mirror[2]}); update CsUnit/CsFailure to the C structs")
 
 
-__all__ = ["CsFailure", "CsUnit", "NativeStepperError", "Phase", "check_layout", "load_stepper", "requested_loop"]
+__all__ = ["CsFailure", "CsUnit", "NativeStepperError", "Phase", "check_layout", "current_position", "load_stepper", "requested_loop"]
