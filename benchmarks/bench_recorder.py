@@ -10,7 +10,9 @@ The same rows (walk_forward's 150 recorded signals, 20 blocks of 2,048 rows) go 
   process but not against power loss.
 
 Printed: microseconds per recorded row (per macro step when every step is recorded) and the ratio to
-``before``; and, for scale, what walk_forward's step loop costs per macro step (bench_walk.py).
+``before``. Then the same for the whole of configs/walk_forward.toml run into a run folder (18 s
+simulated, 3,600 rows of 150 signals, the master's step loop in a worker thread with its watchdog
+reads): the run's wall time with each recorder, and in memory (no folder) for scale.
 """
 
 from __future__ import annotations
@@ -74,16 +76,50 @@ def measure(cls, folder: Path, durable: bool = True) -> float:
     return seconds / ROWS
 
 
+def walk(tmp: Path) -> None:
+    from cosot.fmus.entities import COMMAND_PARSERS
+    from cosot.orchestrator import master as master_module
+    from cosot.orchestrator.api import load_system
+
+    config = Path(__file__).resolve().parent.parent / "configs" / "walk_forward.toml"
+    system = load_system(config, COMMAND_PARSERS)
+    system.run(stop_time=1.0)  # warm-up: extraction, stepper, initialization cache
+    walls: dict[str, list[float]] = {"in memory": [], "before": [], "crash-safe": []}
+    for k in range(3):
+        walls["in memory"].append(system.run().summary["wall_time"])
+        for label, cls in (("before", Before), ("crash-safe", Recorder)):
+            master_module.Recorder = cls
+            try:
+                r = system.run(out=tmp / f"walk-{label}-{k}", reports="none")
+            finally:
+                master_module.Recorder = Recorder
+            assert r.status == "ok", r.error
+            walls[label].append(r.summary["wall_time"])
+    best = {label: min(w) for label, w in walls.items()}
+    rows = 3601
+    for label, w in best.items():
+        extra = "" if label == "in memory" else \
+            f", recording {1e6 * (w - best['in memory']) / rows:6.1f} us per macro step"
+        print(f"walk_forward {label:12s} {w:6.3f} s{extra}")
+    cost = {label: best[label] - best["in memory"] for label in ("before", "crash-safe")}
+    print(f"walk_forward: the crash-safe recorder costs x{cost['crash-safe'] / cost['before']:.2f} the one before "
+          f"it per step; the whole run x{best['crash-safe'] / best['before']:.3f}")
+
+
 def main() -> int:
     print(describe())
     with tempfile.TemporaryDirectory(dir=os.environ.get("COSOT_BENCH_DIR")) as tmp:
         results = {}
-        for label, cls, durable in [("before", Before, False), ("crash-safe", Recorder, True),
-                                    ("crash-safe, no fsync", Recorder, False)]:
-            results[label] = min(measure(cls, Path(tmp) / "run", durable) for _ in range(3))
+        cases = [("before", Before, False), ("crash-safe", Recorder, True), ("crash-safe, no fsync", Recorder, False)]
+        for _ in range(5):  # interleaved, the best of five each: the machine is shared
+            for label, cls, durable in cases:
+                per = measure(cls, Path(tmp) / "run", durable)
+                results[label] = min(results.get(label, per), per)
         for label, per in results.items():
             print(f"{label:22s} {1e6 * per:7.2f} us per recorded row ({SIGNALS} signals, blocks of {BLOCK} rows)"
                   f"  x{per / results['before']:.2f}")
+        if "--no-walk" not in sys.argv:
+            walk(Path(tmp))
     return 0
 
 
