@@ -83,7 +83,7 @@ def main() -> int:
             z.extractall(tmp / "robot")
         xml = tmp / "robot" / "resources" / "talos" / "talos.xml"
         # warm-up: pyc files, the stepper, the initialization cache, rerun's first import
-        r = system.run(out=tmp / "warm")
+        r = system.run(out=tmp / "warm")                     # waits for its reports (the API's default)
         assert r.status == "ok", r.error
         command(["run", str(CONFIG), "--out", str(tmp / "warm-cli")], tmp / "warm-cli")
 
@@ -95,8 +95,9 @@ def main() -> int:
             out = tmp / f"nb{k}"
             no_build.append(command(["run", str(CONFIG), "--no-build", "--out", str(out)], out))
             t0 = time.perf_counter()
-            r = system.run(out=tmp / f"api{k}")
+            r = system.run(out=tmp / f"api{k}", reports="background")   # returns as the command does
             api.append(time.perf_counter() - t0)
+            r.reports[0].wait()                                          # then its reports, as for the command
             assert r.status == "ok" and r.summary["init_cache"].get("robot") == "hit", r.summary.get("init_cache")
             loop.append(r.summary["wall_time_loop"])
             build.append(command(["build"]))

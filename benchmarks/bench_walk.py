@@ -5,7 +5,7 @@ Three runs of the whole walk (18 s simulated) in this process, as `cosot run` ru
 
 * in memory (no run folder): the step loop alone -- every component's set + doStep + get, and the
   master's own share (the step loop less the components' time: connections, events, recording);
-* with the run folder (Parquet traces and rerun recording of every signal, as `make demo`).
+* with the run folder (Parquet traces of every signal; `make demo` writes its rerun recording and report after the run).
 
 The real-time factor is simulated time over the step loop's wall time (and, for the run folder,
 over the whole run's, set-up and recording included). The plant's share is set by MuJoCo:
@@ -48,9 +48,9 @@ def main() -> int:
         assert r.status == "ok", r.error
         report(f"in memory #{k + 1}", r.summary)
     with tempfile.TemporaryDirectory() as tmp:
-        r = system.run(out=Path(tmp) / "run")
+        r = system.run(out=Path(tmp) / "run", reports="none")   # the run itself: its reports come after it
         assert r.status == "ok", r.error
-        report("run folder (Parquet + rerun)", r.summary)
+        report("run folder (Parquet)", r.summary)
     best = max(runs, key=lambda r: r.summary["simulated_time"] / r.summary["wall_time_loop"])
     rtf = best.summary["simulated_time"] / best.summary["wall_time_loop"]
     share = best.summary["wall_time_master"] / best.summary["wall_time_loop"]
