@@ -112,6 +112,7 @@ def test_an_fmu_fault_ends_the_run_with_its_status_and_the_traces(fault_fmu, tmp
     n = assert_contiguous(read_traces(out))
     if status == "crashed":  # the process died: the blocks flushed before
         assert summary["signal_name"] == {"segfault": "SIGSEGV", "abort": "SIGABRT"}[mode]
+        assert f"cosot: killed by {summary['signal_name']} in component \"fault\"" in proc.stderr
         assert n == recorded // block * block
         assert pq.read_table(out / "traces.parts").num_rows == n  # plain pyarrow reads the parts folder
     else:
@@ -142,8 +143,11 @@ def test_a_signal_ends_a_run_hanging_in_an_fmu_within_a_second(fault_fmu, tmp_pa
     assert assert_contiguous(read_traces(out)) == int(round(AT / H)) + 1
 
 
-def test_api_timeout_step(fault_fmu, tmp_path):
-    """The API's keyword: the run comes back with status timeout (the hanging call stays behind, asleep)."""
+@pytest.mark.parametrize("loop", ["c", "python"])
+def test_api_timeout_step(fault_fmu, tmp_path, monkeypatch, loop):
+    """The API's keyword, with either step loop: the run comes back with status timeout naming the
+    component (the hanging call stays behind, asleep)."""
+    monkeypatch.setenv("COSOT_MASTER_LOOP", loop)
     start = time.monotonic()
     result = load_system(write_config(tmp_path, fault_fmu, "hang")).run(tmp_path / "run", timeout_step=0.2,
                                                                         reports="none")
@@ -164,7 +168,7 @@ def test_kills_at_random_points_keep_every_flushed_row(fault_fmu, tmp_path):
     config = write_config(tmp_path, fault_fmu, "none", stop=1e6)
     kills = [signal.SIGKILL, signal.SIGTERM, signal.SIGINT] * 18
     rng.shuffle(kills)
-    seen = {"flushes": 0}
+    seen = {"flushes": 0, "torn": 0}
     for k, signum in enumerate(kills):
         out = tmp_path / f"run{k}"
         proc = subprocess.Popen([*COSOT, "run", str(config), "--out", str(out), "--no-build"],
@@ -184,6 +188,7 @@ def test_kills_at_random_points_keep_every_flushed_row(fault_fmu, tmp_path):
             assert summary["status"] == "killed", what
             assert n % block == 0, what  # whole blocks only, none torn
             assert pq.read_table(out / "traces.parts").num_rows == n, what
+            seen["torn"] += any((out / "traces.parts").glob(".*.tmp"))  # killed inside a block's write
         else:
             assert proc.returncode == {signal.SIGTERM: 143, signal.SIGINT: 130}[signum], what
             assert summary["status"] == {signal.SIGTERM: "terminated", signal.SIGINT: "interrupted"}[signum], what
@@ -192,6 +197,18 @@ def test_kills_at_random_points_keep_every_flushed_row(fault_fmu, tmp_path):
             assert "Traceback" not in stderr, what
         seen["flushes"] += n // block
     assert seen["flushes"] > 54
+    print(f"kills: {len(kills)}, blocks flushed {seen['flushes']}, SIGKILLs inside a block write {seen['torn']}")
+    assert seen["torn"] >= 3  # some SIGKILLs landed inside a flush, and the torn part was left out
+    # a folder whose run was killed holds a stale lock: refused as not empty, taken with --force
+    killed = tmp_path / f"run{kills.index(signal.SIGKILL)}"
+    assert (killed / "run.lock").exists()
+    refused = subprocess.run([*COSOT, "run", str(config), "--out", str(killed), "--no-build", "--stop-time", "0.01"],
+                             capture_output=True, text=True)
+    assert refused.returncode == 2 and "not empty" in refused.stderr
+    forced = subprocess.run([*COSOT, "run", str(config), "--out", str(killed), "--no-build", "--stop-time", "0.01",
+                             "--force"], capture_output=True, text=True)
+    assert forced.returncode == 0, forced.stderr
+    assert assert_contiguous(read_traces(killed)) == 11 and not (killed / "traces.parts").exists()
 
 
 # ------------------------------------------------------------------ the run folder

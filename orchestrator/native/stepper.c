@@ -209,6 +209,13 @@ static void crash_handler(int sig) {
             }
             fsync(crash_fd);
         }
+        /* and one line on stderr, since the process is about to die without a word */
+        at = append(buf, 0, sizeof buf, "cosot: killed by ");
+        at = append(buf, at, sizeof buf, signal_name(sig));
+        at = append(buf, at, sizeof buf, unit >= 0 ? " in component " : " outside the step loop");
+        if (unit >= 0) at = append(buf, at, sizeof buf, name);
+        at = append(buf, at, sizeof buf, "; summary.json says so and the traces hold every block flushed before\n");
+        if (write(2, buf, at) < 0) { /* nothing more can be done */ }
     }
     for (int k = 0; k < N_CRASH_SIGNALS; k++)
         if (crash_signals[k] == sig) sigaction(sig, &crash_previous[k], NULL);
