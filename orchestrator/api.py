@@ -146,8 +146,15 @@ def load_system(path: str | Path, command_parsers: dict | None = None) -> Loaded
 
 
 def default_run_folder(system_name: str) -> Path:
+    """runs/<system>-<date>-<time>, with -2, -3, ... when a run of the same second has that folder already
+    (a run refuses a folder that is not empty)."""
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / f"{run_name(system_name)}-{stamp}"
+    base = Path("runs") / f"{run_name(system_name)}-{stamp}"
+    folder, k = base, 1
+    while folder.exists():
+        k += 1
+        folder = base.with_name(f"{base.name}-{k}")
+    return folder
 
 
 _DISTRIBUTIONS = {"cosot": "cosot", "fmpy": "fmpy", "numpy": "numpy", "pyarrow": "pyarrow", "rerun-sdk": "rerun"}
