@@ -24,7 +24,7 @@ build: $(INSTALLED)
 
 demo: build
 	$(BIN)/cosot demo --out runs/fmpy
-	$(BIN)/cosot run configs/walk_forward.toml --out runs/walk_forward
+	$(BIN)/cosot run configs/walk_forward.toml --out runs/walk_forward --force  # --force: make demo again replaces the last run
 
 test: build
 	$(BIN)/python -m pytest -q

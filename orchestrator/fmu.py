@@ -132,6 +132,8 @@ def read_ports(md) -> dict[str, Port]:
             starts = _starts(v.start, size)
         else:
             size, starts = 1, [_float(v.start)]
+        if port.unit != unit:  # FMI 2.0 scalars of one port with other units (a wrench: N, N.m): mixed units
+            port.unit = ""
         port.vrs.append(v.valueReference)
         port.start += starts
         port.size += size
