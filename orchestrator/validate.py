@@ -167,16 +167,17 @@ def part_task_switch(runs: Runs) -> list[Row]:
     hand = r["sot.task_errors[5]"]
     hand_push, hand_rm = float(hand[_at(r, t_push)]), float(hand[_at(r, t_rm)])
     fell = bool(np.max(r["robot.fallen"]) > 0.5)
-    # "by little": against the switched task's own error (the feet and CoM references come through the
-    # stabilizer, which answers the arm's weight moving: they move a little with any arm motion)
-    ok = max(jumps.values()) <= 0.01 * hand_push and hand_rm < 0.5 * hand_push and not fell
+    # the bound of the led-walk issue (#13): <= 1 mm. The SoT itself keeps higher tasks exactly (the priority
+    # row); what moves them here is the closed loop: the feet and CoM references come through the stabilizer,
+    # which answers the arm's weight moving
+    ok = max(jumps.values()) <= 1e-3 and hand_rm < 0.5 * hand_push and not fell
     return [Row("task_switch", "paper 000 IV-D: task switch on a running robot",
                 "tasks pushed and removed by the decision layer while the robot keeps its other tasks",
                 f"feet, CoM, waist errors move by at most {1e3 * jumps['push']:.2f} mm at the push "
                 f"({t_push:.2f} s), {1e3 * jumps['remove']:.2f} mm at the removal ({t_rm:.2f} s); the hand task's "
                 f"error {1e3 * hand_push:.0f} -> {1e3 * hand_rm:.0f} mm; fell: {str(fell).lower()}",
-                "higher tasks move (0.5 s after each switch) <= 1 % of the hand task's error at its push; the "
-                "hand error halves; no fall", ok, "task_switch",
+                "higher tasks move <= 1 mm (0.5 s after each switch); the hand error halves; no fall", ok,
+                "task_switch",
                 {"jump_push": jumps["push"], "jump_remove": jumps["remove"], "hand_error_at_push": hand_push,
                  "hand_error_at_remove": hand_rm, "fell": fell})]
 

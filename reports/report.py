@@ -59,8 +59,8 @@ WALKING_CHECKS = (
     Check("zmp_rms_x", "ZMP RMS error x (measured - reference)", "<=", 0.02, "mm",
           "paper 001 VI-B, Fig. 5e/6: the real ZMP within about 2 cm of the reference"),
     Check("zmp_rms_y", "ZMP RMS error y (measured - reference)", "<=", 0.02, "mm", "paper 001 VI-B, Fig. 5e/6"),
-    Check("zmp_margin_min", "smallest ZMP margin inside the support polygon", ">=", -0.001, "mm",
-          "inside the soles in contact, or on an edge (1 mm)"),
+    Check("zmp_margin_min", "smallest ZMP margin inside the support polygon", ">=", 0.005, "mm",
+          "at least 5 mm inside the soles in contact at all times (the walking issue's bound, #12)"),
     Check("worst_footprint_error", "worst footprint position error", "<=", 0.01, "mm", "feet land within 1 cm"),
     Check("worst_footprint_yaw_error", "worst footprint yaw error", "<=", 0.01, "rad", "feet land within 10 mrad"),
 )
