@@ -57,11 +57,9 @@ def write_reports(folder: str | Path, recording_id: str, *, recording: bool = Tr
     """Write the reports in this process; the summary that goes into ``reports.json``."""
     folder = Path(folder)
     out = {"status": "ok", "recording": None, "scene": None, "report": None, "error": None}
-    table = None
-    if (folder / "traces.parquet").exists():
-        import pyarrow.parquet as pq
+    from .traces import read_table
 
-        table = pq.read_table(folder / "traces.parquet")
+    table = read_table(folder)
     if recording:
         from .recording import read_traces, write_recording
 

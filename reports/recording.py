@@ -22,21 +22,17 @@ _ELEMENT = re.compile(r"(.+)\[\d+\]")
 
 
 def read_traces(folder: Path, table=None) -> tuple[list[str], np.ndarray]:
-    """(column names, data [rows, columns]) of ``traces.parquet`` (or of ``table``, already read from
-    it) or ``traces.csv``; column 0 is time."""
-    parquet, csv = folder / "traces.parquet", folder / "traces.csv"
-    if table is not None or parquet.exists():
-        import pyarrow.parquet as pq
+    """(column names, data [rows, columns]) of the run folder's traces (or of ``table``, already read from
+    them: :func:`.traces.read_table`); column 0 is time."""
+    from .traces import read_table
 
-        table = pq.read_table(parquet) if table is None else table
-        names = table.column_names
-        data = np.column_stack([table.column(n).to_numpy() for n in names]) if table.num_rows else \
-            np.empty((0, len(names)))
-        return names, data
-    with open(csv) as f:
-        names = f.readline().strip().split(",")
-    data = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
-    return names, data.reshape(-1, len(names))
+    table = read_table(folder) if table is None else table
+    if table is None:
+        raise FileNotFoundError(f"{folder} holds no traces (traces.parquet, traces.parts/ or traces.csv)")
+    names = table.column_names
+    data = np.column_stack([table.column(n).to_numpy() for n in names]) if table.num_rows else \
+        np.empty((0, len(names)))
+    return names, data
 
 
 def entities(names: list[str]) -> list[tuple[str, list[int], list[str] | None]]:

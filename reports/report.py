@@ -88,17 +88,12 @@ class Traces:
     """The traces of a run folder as columns: ``t["robot.zmp[1]"]``, ``t.port("robot", "zmp", 2)``."""
 
     def __init__(self, folder: Path, table=None):
-        if table is None and (folder / "traces.parquet").exists():
-            import pyarrow.parquet as pq
+        if table is None:
+            from .traces import read_table
 
-            table = pq.read_table(folder / "traces.parquet")
+            table = read_table(folder)
         if table is not None:
             self.columns = {n: table.column(n).to_numpy() for n in table.column_names}
-        elif (folder / "traces.csv").exists():
-            with open(folder / "traces.csv") as f:
-                names = f.readline().strip().split(",")
-            data = np.loadtxt(folder / "traces.csv", delimiter=",", skiprows=1, ndmin=2).reshape(-1, len(names))
-            self.columns = {n: data[:, i] for i, n in enumerate(names)}
         else:
             self.columns = {"time": np.empty(0)}
         self.time = self.columns.get("time", np.empty(0))

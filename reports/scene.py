@@ -51,13 +51,15 @@ def write_scene(folder: str | Path, every: float = 0.02, recording_id: str | Non
     """Write ``scene.rrd`` into a run folder; None when the traces hold no robot and no walking pattern.
 
     every [s]: the time between two 3D frames (the traces may be denser). table: the traces as a
-    pyarrow table, when already read (else ``traces.parquet`` is).
+    pyarrow table, when already read (else the folder's traces are: :func:`.traces.read_table`).
     """
     folder = Path(folder)
     if table is None:
-        import pyarrow.parquet as pq
+        from .traces import read_table
 
-        table = pq.read_table(folder / "traces.parquet")
+        table = read_table(folder)
+        if table is None:
+            return None
     columns = table.column_names
     time = table.column("time").to_numpy()
     if len(time) < 2:
