@@ -13,7 +13,7 @@ from pathlib import Path
 from .limits import check_timing, out_folder_problem, run_name
 from .master import Master, RunResult
 from .plan import build_plan, remove_dirs
-from .recorder import RunFolder, write_summary
+from .recorder import RunFolder
 from .system import ConfigError, Origin, System
 
 

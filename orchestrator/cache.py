@@ -17,7 +17,10 @@ import tempfile
 from pathlib import Path
 
 FMU_ENTRIES = 32
-"""Extracted FMUs kept; the least recently used beyond this are removed."""
+"""Extracted FMUs kept; the least recently used beyond this are removed once unused for IN_USE seconds."""
+IN_USE = 3600.0
+"""[s] an entry used this recently may be in use by a run of another process (an FMU loads its resources when it
+is instantiated): never removed."""
 
 
 def cache_root() -> Path:
@@ -87,7 +90,8 @@ STALE_EXTRACTION = 3600.0
 
 
 def _evict(parent: Path) -> None:
-    """Keep the FMU_ENTRIES most recently used entries; remove the leftovers of killed extractions."""
+    """Keep the FMU_ENTRIES most recently used entries (and any used within IN_USE); remove the leftovers of
+    killed extractions."""
     import time
 
     entries = []
@@ -102,5 +106,8 @@ def _evict(parent: Path) -> None:
         marker = child / ".complete"
         if marker.is_file():
             entries.append((marker.stat().st_mtime_ns, child))
-    for _, child in sorted(entries, reverse=True)[FMU_ENTRIES:]:
+    recent = time.time_ns() - int(IN_USE * 1e9)
+    for used, child in sorted(entries, reverse=True)[FMU_ENTRIES:]:
+        if used > recent:
+            continue
         shutil.rmtree(child, ignore_errors=True)

@@ -454,7 +454,7 @@ class Master:
         rec = None
         bar = _Progress(system.stop_time - system.start_time, enabled=progress)
         try:
-            rec = Recorder(folder, names, indices, system.record.format, system.record.rerun, system.name) \
+            rec = Recorder(folder, names, indices, system.record.format) \
                 if folder else _MemoryRecorder(names, indices)
             self._rec = rec
             every = 1 if system.record.interval is None else max(1, int(round(system.record.interval / self.h)))

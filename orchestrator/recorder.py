@@ -1,4 +1,4 @@
-"""Recording to a run folder: traces (Parquet or CSV), a rerun recording, summary.json.
+"""Recording to a run folder: traces (Parquet or CSV) and summary.json.
 
 Rows are collected in a preallocated block and written out block by block, so
 a run that fails keeps everything up to its last recorded step, and the step
@@ -18,11 +18,8 @@ block and fsyncs it; a torn last line is dropped by :func:`read_traces`.
 open so that it can be rewritten when the folder turns unwritable, and by
 stepper.c's crash handler).
 
-In the rerun recording each port is one entity on the ``time`` timeline: a
-scalar port ``comp.port`` is ``signals/comp/port`` with one series, the
-recorded elements ``comp.port[i]`` of a vector port are ``signals/comp/port``
-with one series per element, named ``port[i]`` (1-based, as in the traces),
-so a block costs one ``send_columns`` per port, not one per element.
+The rerun recording (``recording.rrd``) is written from these traces after the run, by
+reports/recording.py (orchestrator/postrun.py starts it), not in the step loop.
 """
 
 from __future__ import annotations
@@ -32,7 +29,6 @@ import datetime
 import io
 import json
 import os
-import re
 import shutil
 import threading
 from pathlib import Path
@@ -52,7 +48,6 @@ SUMMARY = "summary.json"
 OUTPUTS = ("traces.parquet", "traces.csv", PARTS, SUMMARY, "recording.rrd", "scene.rrd", "reports.json",
            "reports.log", "report.html", "figures", "graph.dot")
 """what a run writes into its folder: what ``force`` removes from a folder run into before"""
-_ELEMENT = re.compile(r"(.+)\[\d+\]")
 
 
 class RecordingError(OSError):
@@ -107,7 +102,7 @@ def write_atomic(path: Path, data: bytes) -> None:
 
 class Recorder:
     def __init__(self, folder: Path, names: list[str], indices: np.ndarray, fmt: str = "parquet",
-                 rerun: bool = True, recording_name: str = "cosot", durable: bool | None = None):
+                 durable: bool | None = None):
         self.folder = folder
         self.names = names
         self.indices = indices
@@ -122,23 +117,11 @@ class Recorder:
         self.error: RecordingError | None = None  # the first write that failed
         self._lock = threading.Lock()  # flush and close: the master's takeover may close from another thread
         self._csv = None
-        self._rerun = None
         folder.mkdir(parents=True, exist_ok=True)
         if fmt == "parquet":  # imported here, not at the first flush inside the step loop
             import pyarrow.parquet  # noqa: F401
         self.traces_path = folder / ("traces.parquet" if fmt == "parquet" else "traces.csv")
         self.parts_dir = folder / PARTS
-        self.rrd_path = folder / "recording.rrd" if rerun else None
-        if rerun:
-            import rerun as rr
-
-            self._rr = rr
-            self._rerun = rr.RecordingStream("cosot", recording_id=recording_name)
-            self._rerun.save(str(self.rrd_path))
-            self._entities = _rerun_entities(names)
-            for path, _, labels in self._entities:
-                if labels is not None:
-                    self._rerun.log(path, rr.SeriesLines(names=labels), static=True)
 
     def record(self, t: float, V: np.ndarray) -> None:
         r = self.rows
@@ -170,8 +153,6 @@ class Recorder:
                 self.error = RecordingError(exc.errno, f"cannot write the traces into {self.folder}: "
                                                        f"{exc.strerror or exc}")
                 raise self.error from None
-            if self._rerun is not None:
-                self._write_rerun(data)
 
     def _table(self, data: np.ndarray):
         import pyarrow as pa
@@ -210,13 +191,6 @@ class Recorder:
         if self.durable:
             os.fsync(self._csv.fileno())
 
-    def _write_rerun(self, data: np.ndarray) -> None:
-        rr = self._rr
-        times = rr.TimeColumn("time", duration=data[:, 0])
-        for path, columns, _ in self._entities:
-            rr.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=data[:, columns]),
-                            recording=self._rerun)
-
     def close(self) -> None:
         """Flush the last rows, then the whole run as traces.parquet (the parts removed), or close the CSV.
         Idempotent; raises RecordingError when the folder cannot be written (the parts stay then)."""
@@ -240,10 +214,6 @@ class Recorder:
                     except OSError:
                         pass
                     self._csv = None
-                if self._rerun is not None:
-                    self._rerun.flush()
-                    self._rerun.disconnect()
-                    self._rerun = None
         if self.error is not None:
             raise self.error
 
@@ -269,20 +239,6 @@ class Recorder:
         data = np.concatenate(self.blocks + [self.block[: self.rows]]) if (self.blocks or self.rows) else \
             np.empty((0, 1 + len(self.names)))
         return data[:, 0], {name: data[:, i + 1] for i, name in enumerate(self.names)}
-
-
-def _rerun_entities(names: list[str]) -> list[tuple[str, int | list[int], list[str] | None]]:
-    """(entity path, data column(s), series names) per recorded port; a scalar port has one column, no names."""
-    ports: dict[str, tuple[list[int], list[str]]] = {}
-    for i, name in enumerate(names):
-        comp, _, signal = name.partition(".")
-        element = _ELEMENT.fullmatch(signal)
-        port = element.group(1) if element else signal
-        columns, labels = ports.setdefault(f"signals/{comp}/{port.replace('[', '/').replace(']', '')}", ([], []))
-        columns.append(i + 1)
-        if element:
-            labels.append(signal)
-    return [(path, columns if labels else columns[0], labels or None) for path, (columns, labels) in ports.items()]
 
 
 def write_summary(folder: Path, summary: dict) -> Path:

@@ -298,7 +298,7 @@ def test_a_folder_that_turns_unwritable_keeps_its_traces_and_summary(fault_fmu, 
 def test_csv_header_round_trips_any_name(tmp_path):
     names = ["a.plain", 'b.with,comma', 'c.with\nnewline', 'd.with"quote"', "e.with, \"all\"\r\nof them"]
     V = np.arange(10.0)
-    rec = Recorder(tmp_path, names, np.array([1, 2, 3, 4, 5]), "csv", rerun=False)
+    rec = Recorder(tmp_path, names, np.array([1, 2, 3, 4, 5]), "csv")
     for r in range(5):
         rec.record(r * H, V + r)
     rec.close()

@@ -1,10 +1,12 @@
-"""The rerun recording holds one entity per port, with the values the step loop recorded."""
+"""The rerun recording, written from a run folder's traces (reports/recording.py), holds one entity per port,
+with the values the step loop recorded."""
 
 import numpy as np
 import pyarrow as pa
 from rerun.chunk import RrdReader
 
-from orchestrator.recorder import BLOCK, Recorder
+from cosot.orchestrator.recorder import BLOCK, Recorder
+from cosot.reports.recording import write_recording
 
 
 def _read(path):
@@ -35,7 +37,7 @@ def test_one_entity_per_port_with_the_recorded_values(tmp_path):
     signals = [f"robot.q[{i}]" for i in range(1, 8)] + ["robot.tau[3]", "ctl.gain"]
     V = np.zeros(20)
     indices = np.array([2, 3, 4, 5, 6, 7, 8, 12, 15])  # where the signals sit in V
-    rec = Recorder(tmp_path, signals, indices, "parquet", True, "rerun-test")
+    rec = Recorder(tmp_path, signals, indices, "parquet")
     rows = BLOCK + 300  # two blocks, so two send_columns per entity
     rng = np.random.default_rng(1)
     written = []
@@ -48,7 +50,7 @@ def test_one_entity_per_port_with_the_recorded_values(tmp_path):
     written = np.array(written)
     times = np.arange(rows) * 1e-3
 
-    series, names = _read(rec.rrd_path)
+    series, names = _read(write_recording(tmp_path, "rerun-test", scene=False))
     assert set(series) == {"/signals/robot/q", "/signals/robot/tau", "/signals/ctl/gain"}
     assert names == {"/signals/robot/q": [f"q[{i}]" for i in range(1, 8)], "/signals/robot/tau": ["tau[3]"]}
     for entity, columns in [("/signals/robot/q", slice(0, 7)), ("/signals/robot/tau", [7]), ("/signals/ctl/gain", [8])]:

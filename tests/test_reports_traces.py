@@ -15,7 +15,7 @@ NAMES = ["a.x[1]", "odd, name\nwith a newline", 'quote"d']
 def _record(folder, fmt: str, rows: int, close: bool, monkeypatch):
     monkeypatch.setenv("COSOT_RECORD_BLOCK", "8")
     monkeypatch.setenv("COSOT_RECORD_FSYNC", "0")
-    rec = Recorder(folder, NAMES, np.arange(3), fmt=fmt, rerun=False)
+    rec = Recorder(folder, NAMES, np.arange(3), fmt=fmt)
     V = np.zeros(3)
     for k in range(rows):
         V[:] = (k, 2.0 * k, -k)
