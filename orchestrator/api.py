@@ -79,7 +79,11 @@ class LoadedSystem:
             try:
                 s.component(comp).parameters[var] = value
             except KeyError:
-                raise ConfigError(origin, f"--set {key}: no component named '{comp}'") from None
+                import difflib
+
+                close = difflib.get_close_matches(comp, [c.name for c in s.components], n=1)
+                hint = f"; did you mean '{close[0]}'?" if close else ""
+                raise ConfigError(origin, f"--set {key}: no component named '{comp}'{hint}") from None
         return LoadedSystem(s, self.command_parsers)
 
     def run(self, out: str | Path | None = None, *, progress: bool = False, init_cache: bool | None = None,

@@ -20,7 +20,11 @@ def _cmd_build(args: argparse.Namespace) -> int:
     names = args.names or known
     unknown = [n for n in names if n not in known]
     if unknown:
-        print(f"cosot build: unknown entity {', '.join(unknown)} (known: {', '.join(known)})", file=sys.stderr)
+        import difflib
+
+        close = [c for n in unknown for c in difflib.get_close_matches(n, known, n=1)]
+        hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+        print(f"cosot build: unknown entity {', '.join(unknown)}{hint} (known: {', '.join(known)})", file=sys.stderr)
         return 2
     for name in names:
         try:
@@ -263,7 +267,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def parser() -> argparse.ArgumentParser:
+    from .. import __version__
+
     p = argparse.ArgumentParser(prog="cosot", description="co-simulation toolchain for whole-body humanoid control")
+    p.add_argument("--version", action="version", version=f"cosot {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     b = sub.add_parser("build", help="build entities into FMI 2.0 and 3.0 FMUs (only what changed)")

@@ -149,8 +149,12 @@ def _load_units(system: System, build_root: Path, unzip_dirs: list[str]) -> list
     for comp in system.components:
         path = comp.path or resolve_fmu(comp, build_root, system.source.parent)
         if not path.exists():
-            hint = (f" (build it with `cosot build {comp.fmu}`)" if not comp.fmu.endswith(".fmu") and "/" not in comp.fmu
-                    else "")
+            hint = ""
+            if not comp.fmu.endswith(".fmu") and "/" not in comp.fmu:  # an entity name
+                built = sorted({f.stem for f in build_root.glob("fmi*/*.fmu")})
+                close = difflib.get_close_matches(comp.fmu, built, n=1)
+                hint = (f"; did you mean '{close[0]}'?" if close else
+                        f" (if '{comp.fmu}' is a cosot entity, build it with `cosot build {comp.fmu}`)")
             raise ConfigError(comp.origin, f"component '{comp.name}': FMU not found: {path}{hint}")
         try:
             if path.resolve() in extracted:

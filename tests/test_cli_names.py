@@ -1,0 +1,43 @@
+"""A name looked up and not found is answered with the closest one; `cosot --version`."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from cosot import __version__
+from cosot.orchestrator.api import load_system
+from cosot.orchestrator.system import ConfigError
+
+
+def _cosot(*args):
+    return subprocess.run([sys.executable, "-m", "cosot.orchestrator.cli", *args], capture_output=True, text=True)
+
+
+def test_version():
+    done = _cosot("--version")
+    assert done.returncode == 0 and done.stdout.strip() == f"cosot {__version__}"
+
+
+def test_build_suggests_the_entity():
+    done = _cosot("build", "admitance")
+    assert done.returncode == 2 and "did you mean 'admittance'?" in done.stderr
+
+
+def test_set_suggests_the_component(admittance_fmus, tmp_path):
+    graph = tmp_path / "g.toml"
+    graph.write_text(f'[system]\nstop_time = 0.1\n\n[[components]]\nname = "adm"\nfmu = "{admittance_fmus.fmi3}"\n')
+    with pytest.raises(ConfigError, match="no component named 'admm'; did you mean 'adm'"):
+        load_system(graph).with_overrides(set={"admm.B": 1.0})
+
+
+def test_an_entity_name_mistyped_suggests_the_built_one(admittance_fmus, tmp_path):
+    graph = tmp_path / "g.toml"
+    graph.write_text('[system]\nstop_time = 0.1\n\n[[components]]\nname = "adm"\nfmu = "admitance"\n')
+    with pytest.raises(ConfigError, match="did you mean 'admittance'"):
+        load_system(graph).run()
+    graph.write_text('[system]\nstop_time = 0.1\n\n[[components]]\nname = "adm"\nfmu = "zzqq"\n')
+    with pytest.raises(ConfigError, match="build it with `cosot build zzqq`"):
+        load_system(graph).run()
