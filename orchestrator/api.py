@@ -146,6 +146,12 @@ class LoadedSystem:
 
 
 def load_system(path: str | Path, command_parsers: dict | None = None) -> LoadedSystem:
+    """The system of a graph file (.toml) or SSP package; ``command_parsers`` (model name -> parser of its
+    ``parsecmd`` strings) default to those of cosot's entities (fmus/entities.py)."""
+    if command_parsers is None:
+        from ..fmus.entities import COMMAND_PARSERS
+
+        command_parsers = COMMAND_PARSERS
     return LoadedSystem(read_system(path), command_parsers)
 
 

@@ -142,10 +142,10 @@ ALLOWED = {
 reports/ reads run folders and imports nothing from orchestrator/)."""
 
 ORCHESTRATOR_TIES = {"cosot.orchestrator.cli", "cosot.orchestrator.demo", "cosot.orchestrator.postrun",
-                     "cosot.orchestrator.validate"}
+                     "cosot.orchestrator.validate", "cosot.orchestrator.api"}
 """The modules that tie building, running and reporting together, the only orchestrator modules importing fmus/
-or reports/: the CLI, and what it shares with the Python API (the post-run steps, so that `run(out=...)` writes
-what `cosot run` writes) and the validation suite."""
+or reports/: the CLI, the Python API it calls (cosot's command parsers by default), what they share (the
+post-run steps, so that `run(out=...)` writes what `cosot run` writes) and the validation suite."""
 
 
 def test_imports_go_one_way():

@@ -41,3 +41,12 @@ def test_an_entity_name_mistyped_suggests_the_built_one(admittance_fmus, tmp_pat
     graph.write_text('[system]\nstop_time = 0.1\n\n[[components]]\nname = "adm"\nfmu = "zzqq"\n')
     with pytest.raises(ConfigError, match="build it with `cosot build zzqq`"):
         load_system(graph).run()
+
+
+def test_the_api_knows_cosot_s_command_parsers():
+    """load_system(path).run() on a config with a pg's parsecmd, handed no parsers (issue 18)."""
+    from pathlib import Path
+
+    config = Path(__file__).resolve().parents[1] / "configs" / "pg_walk.toml"
+    result = load_system(config).run(stop_time=0.2)
+    assert result.status == "ok"
