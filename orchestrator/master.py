@@ -53,6 +53,16 @@ class RunResult:
     def __getitem__(self, name: str) -> np.ndarray:
         return self.traces[name]
 
+    def to_arrow(self):
+        """The recorded signals as a pyarrow Table: ``time`` [s], then one column per recorded scalar."""
+        import pyarrow as pa
+
+        return pa.table({"time": self.time, **self.traces})
+
+    def to_pandas(self):
+        """The recorded signals as a pandas DataFrame indexed by ``time`` [s] (pandas must be installed)."""
+        return self.to_arrow().to_pandas().set_index("time")
+
 
 @dataclass(slots=True, eq=False)
 class FastUnit:

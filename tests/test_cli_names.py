@@ -50,3 +50,15 @@ def test_the_api_knows_cosot_s_command_parsers():
     config = Path(__file__).resolve().parents[1] / "configs" / "pg_walk.toml"
     result = load_system(config).run(stop_time=0.2)
     assert result.status == "ok"
+
+
+def test_results_as_arrow_and_pandas(admittance_fmus, tmp_path):
+    graph = tmp_path / "g.toml"
+    graph.write_text(f'[system]\nstop_time = 0.1\nstep = 0.01\n\n[[components]]\nname = "adm"\n'
+                     f'fmu = "{admittance_fmus.fmi3}"\n[components.parameters]\nwrench = 1.0\n')
+    result = load_system(graph).run()
+    table = result.to_arrow()
+    assert table.column_names[0] == "time" and table.num_rows == len(result.time) == 11
+    frame = result.to_pandas()
+    assert list(frame.index) == list(result.time)
+    assert (frame["adm.displacement[1]"].to_numpy() == result["adm.displacement[1]"]).all()
