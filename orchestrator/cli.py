@@ -159,23 +159,52 @@ def _seconds(text: str) -> float:
 
 
 def _cmd_graph(args: argparse.Namespace) -> int:
+    import shutil
+    import subprocess
+
     from .api import build_root, read_system
     from .graph import to_dot
-    from .plan import build_plan
+    from .plan import build_plan, remove_dirs
     from .system import ConfigError
 
+    fmt = args.format or (Path(args.output).suffix.lstrip(".").lower() if args.output else "dot")
+    if fmt == "gv":
+        fmt = "dot"
+    if fmt not in ("dot", "svg", "png"):
+        print(f"cosot graph: unknown format '{fmt}' (dot, svg or png)", file=sys.stderr)
+        return 2
+    if fmt == "png" and not args.output:
+        print("cosot graph: a PNG needs -o FILE", file=sys.stderr)
+        return 2
     try:
         from ..fmus.entities import COMMAND_PARSERS  # a pg's parsecmd is read to build its plan
 
-        dot = to_dot(build_plan(read_system(args.config), build_root(), COMMAND_PARSERS))
+        plan = build_plan(read_system(args.config), build_root(), COMMAND_PARSERS)
     except ConfigError as exc:
         print(f"cosot graph: {exc}", file=sys.stderr)
         return 2
+    try:
+        dot = to_dot(plan)
+    finally:
+        remove_dirs(plan.unzip_dirs)
+    if fmt == "dot":
+        data = dot.encode()
+    else:
+        exe = shutil.which("dot")
+        if exe is None:
+            print("cosot graph: Graphviz's `dot` is not installed (apt-get install graphviz); "
+                  "--format dot writes the text", file=sys.stderr)
+            return 2
+        done = subprocess.run([exe, f"-T{fmt}"], input=dot.encode(), capture_output=True)
+        if done.returncode:
+            print(f"cosot graph: dot failed: {done.stderr.decode(errors='replace').strip()}", file=sys.stderr)
+            return 1
+        data = done.stdout
     if args.output:
-        Path(args.output).write_text(dot)
+        Path(args.output).write_bytes(data)
         print(f"wrote {args.output}")
     else:
-        print(dot, end="")
+        sys.stdout.write(data.decode())
     return 0
 
 
@@ -301,9 +330,11 @@ def parser() -> argparse.ArgumentParser:
                         "background, RUN_DIR/reports.json when done)")
     r.set_defaults(run=_cmd_run)
 
-    g = sub.add_parser("graph", help="print the system as a Graphviz dot graph")
+    g = sub.add_parser("graph", help="the system as a Graphviz graph: dot text, SVG or PNG")
     g.add_argument("config")
-    g.add_argument("-o", "--output", help="write the dot text to this file")
+    g.add_argument("-o", "--output", help="write it to this file (its extension gives the format)")
+    g.add_argument("--format", choices=["dot", "svg", "png"],
+                   help="dot text (default), or SVG or PNG drawn by Graphviz's dot")
     g.set_defaults(run=_cmd_graph)
 
     i = sub.add_parser("info", help="describe an FMU: ports, units, start values, default experiment")

@@ -62,3 +62,24 @@ def test_results_as_arrow_and_pandas(admittance_fmus, tmp_path):
     frame = result.to_pandas()
     assert list(frame.index) == list(result.time)
     assert (frame["adm.displacement[1]"].to_numpy() == result["adm.displacement[1]"]).all()
+
+
+CONFIGS = sorted((__import__("pathlib").Path(__file__).resolve().parents[1] / "configs").rglob("*.toml"))
+CONFIGS = [c for c in CONFIGS if c.parent.name != "params"]
+
+
+@pytest.mark.parametrize("config", CONFIGS, ids=lambda c: c.name)
+def test_graph_draws_every_shipped_config(config, tmp_path):
+    """cosot graph on every config: SVG through Graphviz, naming every component; PNG by the file's extension."""
+    from cosot.orchestrator.toml_config import load_toml
+
+    svg = tmp_path / "g.svg"
+    done = _cosot("graph", str(config), "-o", str(svg))
+    assert done.returncode == 0, done.stderr
+    text = svg.read_text()
+    assert text.lstrip().startswith("<?xml") and "<svg" in text
+    assert all(c.name in text for c in load_toml(config).components)
+    if config.name == "walk_forward.toml":
+        png = tmp_path / "g.png"
+        assert _cosot("graph", str(config), "-o", str(png)).returncode == 0
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
