@@ -508,7 +508,7 @@ class Master:
                                     (f" (component '{failing.name}': {failing.slave.last_messages()})" if failing else ""),
                                     failing.name if failing else None, t, failing.slave.last_messages() if failing else "")
         finally:
-            bar.close()
+            bar.close(finished=status == "ok")
             with self._end_lock:
                 taken, self._ended = self._ended, True
             if taken:  # the supervisor ended the run while an FMU hung; it has come back since: free the FMUs
@@ -626,26 +626,35 @@ class _MemoryRecorder(Recorder):
 
 
 class _Progress:
-    """A one-line progress bar on a terminal, shown once a run has taken more than a second."""
+    """A progress bar of simulated time on a terminal (tqdm: elapsed, remaining, simulated seconds per second),
+    shown once a run has taken more than ``delay`` seconds; it ends at 100 % when the run reached its stop."""
 
-    def __init__(self, total: float, enabled: bool):
+    def __init__(self, total: float, enabled: bool, stream=None, delay: float = 1.0):
         self.total = total
-        self.enabled = enabled and sys.stderr.isatty()
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = enabled and (stream is not None or sys.stderr.isatty())
+        self.delay = delay
         self.start = time.perf_counter()
-        self.shown = False
+        self._bar = None
 
     def update(self, done: float) -> None:
-        if not self.enabled or time.perf_counter() - self.start < 1.0:
+        if not self.enabled or time.perf_counter() - self.start < self.delay:
             return
-        frac = min(1.0, done / self.total) if self.total > 0 else 1.0
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r[{bar:<30}] {100 * frac:5.1f}%  t = {done:.3f} s")
-        sys.stderr.flush()
-        self.shown = True
+        if self._bar is None:
+            from tqdm import tqdm  # imported only for a run long enough to show it
 
-    def close(self) -> None:
-        if self.shown:
-            sys.stderr.write("\n")
+            self._bar = tqdm(total=self.total, file=self.stream, dynamic_ncols=True, leave=True, mininterval=0.2,
+                             bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s simulated "
+                                        "[{elapsed}<{remaining}, {rate_fmt}]", unit="s")
+        self._bar.n = min(done, self.total)
+        self._bar.refresh()
+
+    def close(self, finished: bool = False) -> None:
+        if self._bar is not None:
+            if finished:
+                self._bar.n = self.total
+                self._bar.refresh()
+            self._bar.close()
 
 
 def _start_of(unit: Unit, pos: int) -> float:

@@ -83,3 +83,22 @@ def test_graph_draws_every_shipped_config(config, tmp_path):
         png = tmp_path / "g.png"
         assert _cosot("graph", str(config), "-o", str(png)).returncode == 0
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_progress_bar_ends_at_100_percent():
+    import io
+
+    from cosot.orchestrator.master import _Progress
+
+    out = io.StringIO()
+    bar = _Progress(18.0, True, stream=out, delay=0.0)
+    bar.update(4.5)
+    assert "25%" in out.getvalue() and "4.50/18.00 s simulated" in out.getvalue()
+    bar.close(finished=True)
+    last = out.getvalue().replace("\r", "\n").strip().splitlines()[-1]
+    assert "100%" in last and "18.00/18.00" in last and "<00:00" in last   # elapsed < remaining
+    quiet = io.StringIO()
+    unfinished = _Progress(18.0, True, stream=quiet, delay=0.0)
+    unfinished.update(9.0)
+    unfinished.close(finished=False)   # a failed run stops where it failed
+    assert "100%" not in quiet.getvalue()
