@@ -17,6 +17,9 @@ from .recorder import RunFolder
 from .system import ConfigError, Origin, System
 
 
+_STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal"}
+
+
 def build_root() -> Path:
     """Where cosot's own FMUs are found by entity name: fmus/build (or $COSOT_BUILD_DIR)."""
     env = os.environ.get("COSOT_BUILD_DIR")
@@ -88,13 +91,16 @@ class LoadedSystem:
 
     def run(self, out: str | Path | None = None, *, progress: bool = False, init_cache: bool | None = None,
             reports: str = "wait", force: bool = False, timeout_step: float | None = None,
-            **overrides) -> RunResult:
+            log_fmu: bool = False, **overrides) -> RunResult:
         """Run; with ``out`` a run folder is written (traces, config copy, summary.json, .rrd).
 
         ``init_cache``: restore expensive initializations (the plant's settling) made before with the same
         values from the initialization-state cache (orchestrator/init_cache.py); None: on unless the
         environment has ``COSOT_INIT_CACHE=0``. ``summary["init_cache"]`` says, per cached component,
         whether it was a "hit" or a "miss".
+
+        ``log_fmu``: the FMUs are instantiated with debug logging on; every message of every FMU, named by its
+        component, is in ``result.fmu_log`` (and ``fmu.log`` in the run folder).
 
         ``reports``: with ``out``, what follows the run (orchestrator/postrun.py, the same steps as `cosot
         run`): the walking figures into summary.json, graph.dot, then recording.rrd, scene.rrd, report.html
@@ -113,6 +119,7 @@ class LoadedSystem:
             remove_dirs(plan.unzip_dirs)
             raise
         master.init_cache = init_cache
+        master.log_fmu = log_fmu
         folder = Path(out) if out is not None else None
         run_folder = None  # a non-empty folder refused unless force, run.lock, summary.json "running" (recorder.py)
         if folder is not None:
@@ -131,6 +138,11 @@ class LoadedSystem:
             result.summary["versions"] = _versions()
             result.summary["config"] = str(system.source)
             result.summary["init_cache"] = getattr(master, "init_cache_outcome", {})
+            if log_fmu:
+                result.fmu_log = [f"{u.name}: {_STATUS.get(status, status)}: {message}"
+                                  for u in plan.units for status, message in u.slave.log]
+                if folder is not None:
+                    (folder / "fmu.log").write_text("".join(line + "\n" for line in result.fmu_log))
             if run_folder is not None:
                 run_folder.write_summary(result.summary)
         finally:

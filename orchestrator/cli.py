@@ -108,11 +108,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else default_run_folder(system.name)
         # the post-run steps (orchestrator/postrun.py): walking figures, then recording.rrd, scene.rrd and
         # report.html from a detached process
-        result = system.run(out, progress=True, reports="wait" if args.wait else "background", force=args.force,
-                            timeout_step=args.timeout_step)
+        result = system.run(out, progress=not args.quiet, reports="wait" if args.wait else "background",
+                            force=args.force, timeout_step=args.timeout_step, log_fmu=args.log_fmu)
     except ConfigError as exc:
         print(f"cosot run: {exc}", file=sys.stderr)
         return 2
+    for line in result.fmu_log:
+        print(line, file=sys.stderr)
+    if args.quiet:
+        if result.error is not None:
+            print(f"cosot run: {result.error}", file=sys.stderr)
+            return EXIT_STATUS.get(result.status, 1)
+        return 0
     s = result.summary
     print(f"{s['system']}: {s['status']} at t = {s['simulated_time'] + s['start_time']:.6g} s, "
           f"{s['simulated_time']:.6g} s simulated in {s['wall_time']:.3f} s "
@@ -321,6 +328,9 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--step", type=float, help="macro step [s]")
     r.add_argument("--master", choices=["gauss-seidel", "jacobi"], help="evaluation order")
     r.add_argument("--no-build", action="store_true", help="do not (re)build cosot's FMUs first")
+    r.add_argument("--quiet", action="store_true", help="print nothing but errors (no progress bar, no summary)")
+    r.add_argument("--log-fmu", action="store_true",
+                   help="instantiate the FMUs with debug logging on; their messages go to stderr and fmu.log")
     r.add_argument("--force", action="store_true",
                    help="run into an existing non-empty run folder (the previous run's outputs are removed)")
     r.add_argument("--timeout-step", type=_seconds, metavar="SECONDS",

@@ -49,6 +49,7 @@ class RunResult:
     traces: dict[str, np.ndarray]
     summary: dict = field(default_factory=dict)
     error: SimulationError | None = None
+    fmu_log: list[str] = field(default_factory=list)  # with log_fmu: "component: status: message" lines
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.traces[name]
@@ -156,6 +157,7 @@ class Master:
         self._zeros = np.zeros(n_out)
         self.plugged: dict[tuple[str, str], Link] = {(str(l.conn.source), str(l.conn.target)): l for l in plan.links}
         self.iterations = 0
+        self.log_fmu = False  # instantiate the FMUs with debug logging on
         self.init_cache: bool | None = None  # the initialization-state cache: None from the environment
         self.init_cache_outcome: dict[str, str] = {}  # per cached component, "hit" or "miss" (set by _initialize)
         self._stepper = load_stepper(cache_root())  # None: the Python loop
@@ -268,7 +270,7 @@ class Master:
         # from the initialization-state cache (init_cache.py; off: self.init_cache = False or COSOT_INIT_CACHE=0)
         cache = InitCache(self.plan.units, getattr(self, "init_cache", None))
         for unit in self.plan.units:
-            unit.slave.instantiate()
+            unit.slave.instantiate(logging_on=self.log_fmu)
         for unit in self.plan.units:
             for setting in unit.settings:  # comp.parameters, parsed at load
                 self._set_variable(unit, setting)

@@ -102,3 +102,16 @@ def test_the_progress_bar_ends_at_100_percent():
     unfinished.update(9.0)
     unfinished.close(finished=False)   # a failed run stops where it failed
     assert "100%" not in quiet.getvalue()
+
+
+def test_quiet_and_log_fmu(admittance_fmus, tmp_path):
+    graph = tmp_path / "g.toml"
+    graph.write_text(f'[system]\nstop_time = 0.1\nstep = 0.01\n\n[[components]]\nname = "adm"\n'
+                     f'fmu = "{admittance_fmus.fmi3}"\n')
+    done = _cosot("run", str(graph), "--out", str(tmp_path / "a"), "--quiet", "--no-build")
+    assert done.returncode == 0 and done.stdout == "" and done.stderr == ""
+    done = _cosot("run", str(graph), "--out", str(tmp_path / "b"), "--quiet", "--log-fmu", "--no-build")
+    assert done.returncode == 0 and "adm: OK: initialization" in done.stderr
+    assert "adm: OK: initialization" in (tmp_path / "b" / "fmu.log").read_text()
+    result = load_system(graph).run(log_fmu=True)
+    assert result.fmu_log and all(line.startswith("adm: ") for line in result.fmu_log)
