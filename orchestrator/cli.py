@@ -215,6 +215,91 @@ def _cmd_graph(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    """One FMU alone, its inputs at their start values (or --set): what `fmpy simulate` does, through cosot's
+    master; the outputs to a CSV file and a plot."""
+    import math
+
+    from .api import LoadedSystem
+    from .fmu import FMUError, load_model
+    from .system import Component, ConfigError, Origin, System
+
+    path = Path(args.fmu)
+    try:
+        md, unzipdir, owned = load_model(path, private=True)
+    except FMUError as exc:
+        print(f"cosot simulate: {exc}", file=sys.stderr)
+        return 2
+    if owned:
+        import shutil
+
+        shutil.rmtree(unzipdir, ignore_errors=True)
+    exp = md.defaultExperiment
+    step = args.step or (float(exp.stepSize) if exp is not None and exp.stepSize else None) or 0.01
+    stop = args.stop_time if args.stop_time is not None else \
+        (float(exp.stopTime) if exp is not None and exp.stopTime else 1.0)
+    origin = Origin("command line")
+    comp = Component(name=md.coSimulation.modelIdentifier, fmu=str(path.resolve()), origin=origin)
+    system = System(name=comp.name, source=path.resolve(), components=[comp], connections=[], stop_time=stop,
+                    step=step, settings_origin=origin)
+    system.record.rerun = False
+    overrides = {}
+    for item in args.set or []:
+        key, _, value = item.partition("=")
+        try:
+            overrides[f"{comp.name}.{key.strip()}"] = _parse_value(value.strip())
+        except ValueError as exc:
+            print(f"cosot simulate: --set {key.strip()}: {exc}", file=sys.stderr)
+            return 2
+    try:
+        result = LoadedSystem(system, {}).run(progress=not math.isinf(stop), set=overrides)
+    except ConfigError as exc:
+        print(f"cosot simulate: {exc}", file=sys.stderr)
+        return 2
+    outputs = [n for n in result.traces if n.split(".", 1)[1].split("[")[0] in
+               {v.name.split("[")[0] for v in md.modelVariables if v.causality == "output"}]
+    print(f"{comp.name}: {result.status} at t = {result.time[-1]:.6g} s ({len(result.time)} rows)")
+    for name in outputs[:20]:
+        print(f"  {name} = {result[name][-1]:.9g}")
+    if len(outputs) > 20:
+        print(f"  ... {len(outputs) - 20} more")
+    if args.output_file:
+        import csv
+
+        with open(args.output_file, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["time", *outputs])
+            for k, t in enumerate(result.time):
+                w.writerow([repr(float(t)), *(repr(float(result[n][k])) for n in outputs)])
+        print(f"wrote {args.output_file}")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        ports: dict[str, list[str]] = {}
+        for name in outputs:
+            ports.setdefault(name.split("[")[0], []).append(name)
+        shown = list(ports.items())[:8]
+        fig, axes = plt.subplots(len(shown), 1, sharex=True, figsize=(8, 1.8 * len(shown) + 0.6), squeeze=False)
+        for ax, (port, names) in zip(axes[:, 0], shown):
+            for name in names:
+                ax.plot(result.time, result[name], label=name.split(".", 1)[1])
+            ax.set_ylabel(port.split(".", 1)[1])
+            if len(names) > 1:
+                ax.legend(fontsize="x-small", ncol=4)
+            ax.grid(alpha=0.3)
+        axes[-1, 0].set_xlabel("time [s]")
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=110)
+        print(f"wrote {args.plot}")
+    if result.error is not None:
+        print(f"cosot simulate: {result.error}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _cmd_info(args: argparse.Namespace) -> int:
     from .fmu import FMUError, load_model, read_ports
 
@@ -346,6 +431,16 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--format", choices=["dot", "svg", "png"],
                    help="dot text (default), or SVG or PNG drawn by Graphviz's dot")
     g.set_defaults(run=_cmd_graph)
+
+    m = sub.add_parser("simulate", help="simulate one FMU alone (inputs at their start values) and print, write "
+                                        "or plot its outputs")
+    m.add_argument("fmu", help="an .fmu file (FMI 2.0 or 3.0 co-simulation)")
+    m.add_argument("--stop-time", type=float, help="stop time [s] (default: the FMU's default experiment, else 1)")
+    m.add_argument("--step", type=float, help="communication step [s] (default: the FMU's, else 0.01)")
+    m.add_argument("--set", action="append", metavar="NAME=VALUE", help="a parameter or input start value")
+    m.add_argument("-o", "--output-file", help="write the outputs to this CSV file")
+    m.add_argument("--plot", metavar="PNG", help="plot the outputs (8 ports at most) into this PNG file")
+    m.set_defaults(run=_cmd_simulate)
 
     i = sub.add_parser("info", help="describe an FMU: ports, units, start values, default experiment")
     i.add_argument("fmu")

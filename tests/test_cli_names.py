@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from cosot import __version__
@@ -115,3 +116,25 @@ def test_quiet_and_log_fmu(admittance_fmus, tmp_path):
     assert "adm: OK: initialization" in (tmp_path / "b" / "fmu.log").read_text()
     result = load_system(graph).run(log_fmu=True)
     assert result.fmu_log and all(line.startswith("adm: ") for line in result.fmu_log)
+
+
+def test_simulate_one_fmu_like_fmpy(admittance_fmus, tmp_path):
+    """`cosot simulate` on one FMU: the same outputs as FMPy's simulate_fmu, the CSV and the plot written."""
+    import csv
+
+    import fmpy
+
+    out, png = tmp_path / "adm.csv", tmp_path / "adm.png"
+    done = _cosot("simulate", str(admittance_fmus.fmi2), "--stop-time", "2", "--step", "0.005",
+                  "--set", "wrench=[1, 0, 0, 0, 0, 0]", "-o", str(out), "--plot", str(png))
+    assert done.returncode == 0, done.stderr
+    rows = list(csv.reader(out.open()))
+    header, data = rows[0], [[float(v) for v in r] for r in rows[1:]]
+    ref = fmpy.simulate_fmu(str(admittance_fmus.fmi2), stop_time=2.0, step_size=0.005,
+                            start_values={"wrench[1]": 1.0}, output=["displacement[1]", "velocity[1]"])
+    col = header.index("admittance.displacement[1]")
+    assert len(data) == len(ref) == 401
+    assert max(abs(r[col] - v) for r, v in zip(data, ref["displacement[1]"])) < 1e-12
+    assert abs(data[-1][col] - 0.0125 * (2 - 0.1 * (1 - np.exp(-20)))) < 1e-6   # M 8, B 80: x(t) closed form
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert _cosot("simulate", str(tmp_path / "missing.fmu")).returncode == 2
