@@ -128,11 +128,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"  {name:<16} {wall:.3f} s")
     walking = result.summary.get("walking")
     if walking is not None:
-        print(f"  walking: {walking['steps_taken']} steps, fell: {walking['fell']}, ZMP RMS error "
+        taken = walking.get("steps_taken")
+        steps = (f"{taken} steps taken ({walking.get('steps_planned')} planned)" if taken is not None else
+                 f"{walking.get('steps_planned')} steps planned (no contacts recorded)")
+        if walking["fell"]:
+            print(f"  FELL at t = {walking.get('fell_at', float('nan')):.3f} s")
+        print(f"  walking: {steps}, fell: {walking['fell']}, ZMP RMS error "
               f"x {1e3 * walking['zmp_rms_x']:.1f} mm, y {1e3 * walking['zmp_rms_y']:.1f} mm, worst footprint "
-              f"{1e3 * walking['worst_footprint_error']:.1f} mm / {walking['worst_footprint_yaw_error']:.3f} rad"
-              + (f", ZMP at least {1e3 * walking['zmp_margin_min']:.1f} mm inside the support polygon"
-                 if walking.get("zmp_margin_min") is not None else ""))
+              f"{1e3 * walking['worst_footprint_error']:.1f} mm / {walking['worst_footprint_yaw_error']:.3f} rad")
+        if walking.get("zmp_margin_min") is not None:
+            margin = 1e3 * walking["zmp_margin_min"]
+            print(f"  ZMP margin in the support polygon: at least {margin:+.2f} mm "
+                  f"({'inside' if margin > 0 else 'on an edge or outside'}; over {walking['zmp_margin_window']})")
     print(f"run folder: {out}")
     process, paths = getattr(result, "reports", (None, []))
     if process is not None:

@@ -146,7 +146,7 @@ def part_zmp(runs: Runs) -> list[Row]:
         value = w[f"zmp_rms_{axis}"]
         rows.append(Row("zmp", f"paper 001 Fig. 5e / Fig. 6: real ZMP against the reference, {axis}",
                         "the real ZMP within about 2 cm of the reference (VI-B)",
-                        f"RMS {1e3 * value:.2f} mm over {w['steps_taken']} steps (max {1e3 * w['zmp_max_error']:.1f} mm), "
+                        f"RMS {1e3 * value:.2f} mm over {w['steps_taken']} steps taken (max {1e3 * w['zmp_max_error']:.1f} mm), "
                         f"fell: {str(w['fell']).lower()}",
                         "RMS <= 2 cm, no fall", value <= 0.02 and not w["fell"], "walk_forward",
                         {f"zmp_rms_{axis}": value, "zmp_max_error": w["zmp_max_error"], "fell": w["fell"]}))

@@ -55,11 +55,12 @@ class Check:
 
 WALKING_CHECKS = (
     Check("fell", "the robot fell", "==", False, "", "a walk ends standing"),
-    Check("steps_taken", "steps taken", ">=", 1, "", "it walked"),
+    Check("steps_taken", "steps taken (landings the contacts show)", ">=", 1, "", "it walked"),
     Check("zmp_rms_x", "ZMP RMS error x (measured - reference)", "<=", 0.02, "mm",
           "paper 001 VI-B, Fig. 5e/6: the real ZMP within about 2 cm of the reference"),
     Check("zmp_rms_y", "ZMP RMS error y (measured - reference)", "<=", 0.02, "mm", "paper 001 VI-B, Fig. 5e/6"),
-    Check("zmp_margin_min", "smallest ZMP margin inside the support polygon", ">=", 0.005, "mm",
+    Check("zmp_margin_min", "smallest ZMP margin inside the support polygon (every sample with a sole in "
+          "contact)", ">=", 0.005, "mm",
           "at least 5 mm inside the soles in contact at all times (the walking issue's bound, #12)"),
     Check("worst_footprint_error", "worst footprint position error", "<=", 0.01, "mm", "feet land within 1 cm"),
     Check("worst_footprint_yaw_error", "worst footprint yaw error", "<=", 0.01, "rad", "feet land within 10 mrad"),

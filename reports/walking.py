@@ -133,12 +133,41 @@ def _margins(points: np.ndarray, polygons: np.ndarray) -> np.ndarray:
     return np.where(depth >= 0, depth, outside)
 
 
+MARGIN_WINDOW = "every sample of the run with a sole in contact"
+"""Where ``zmp_margin_min`` is taken: the one definition of the ZMP margin, printed with it."""
+
+AIRBORNE = 0.2
+"""[s] how long a sole must have been off the ground for its landing to count as a step: a swing lasts the
+single support (0.6 s or more in cosot's plans), a sole that unloads under its contact threshold during a weight
+transfer, or bounces on landing, is off for 0.1 s or less (walk_forward's first landing)."""
+
+
+def steps_taken(time: np.ndarray, contacts: np.ndarray, fallen: np.ndarray) -> int:
+    """The steps the robot took: landings of a sole that had been off the ground for AIRBORNE or more, from the
+    plant's contacts (one column per sole), before it fell."""
+    n = int(np.argmax(fallen)) if fallen.any() else len(time)
+    count = 0
+    for k in range(contacts.shape[1]):
+        c = contacts[:n, k] > 0.5
+        lifted = None
+        for i in range(1, len(c)):
+            if c[i - 1] and not c[i]:
+                lifted = time[i]
+            elif not c[i - 1] and c[i] and lifted is not None:
+                count += time[i] - lifted >= AIRBORNE - 1e-9
+                lifted = None
+    return int(count)
+
+
 def walking_figures(time: np.ndarray, traces: dict[str, np.ndarray], settle: float = 0.1) -> dict | None:
     """The figures, or None when the traces hold no pattern generator and robot.
 
     settle [s]: a footprint is compared once the planned foot has rested that long on the ground.
-    ``zmp_margin_min`` is the smallest distance of the measured ZMP inside the support polygon of
-    the soles in contact (negative: outside), over the samples with a sole in contact.
+    ``steps_taken`` counts the landings the plant's contacts show (:func:`steps_taken`; None without
+    contacts in the traces), ``steps_planned`` the single supports the pattern generator planned;
+    ``fell_at`` [s] is when the robot fell. ``zmp_margin_min`` is the smallest distance of the measured
+    ZMP inside the support polygon of the soles in contact (negative: outside), over
+    :data:`MARGIN_WINDOW`.
     """
     columns = list(traces)
     pg = _find(columns, ("zmp_ref", "left_foot_ref", "right_foot_ref", "support_phase"))
@@ -146,14 +175,19 @@ def walking_figures(time: np.ndarray, traces: dict[str, np.ndarray], settle: flo
     if pg is None or robot is None or pg == robot:
         return None
     phase = _get(traces, pg, "support_phase", 1)[:, 0]
-    steps = int(np.sum((phase[1:] > 0.5) & (np.abs(phase[1:] - phase[:-1]) > 0.5)))
-    fell = bool(np.max(_get(traces, robot, "fallen", 1)) > 0.5)
+    planned = int(np.sum((phase[1:] > 0.5) & (np.abs(phase[1:] - phase[:-1]) > 0.5)))
+    fallen = _get(traces, robot, "fallen", 1)[:, 0] > 0.5
+    fell = bool(fallen.any())
+    has_contacts = all(f"{robot}.contacts[{i}]" in traces for i in (1, 2))
+    taken = steps_taken(time, _get(traces, robot, "contacts", 2), fallen) if has_contacts else None
     error = _get(traces, robot, "zmp", 2) - _get(traces, pg, "zmp_ref", 2)
     out = {
         "pattern_generator": pg,
         "robot": robot,
-        "steps_taken": steps,
+        "steps_taken": taken,
+        "steps_planned": planned,
         "fell": fell,
+        "fell_at": float(time[np.argmax(fallen)]) if fell else None,
         "zmp_rms_x": float(np.sqrt(np.mean(error[:, 0] ** 2))),
         "zmp_rms_y": float(np.sqrt(np.mean(error[:, 1] ** 2))),
         "zmp_max_error": float(np.max(np.linalg.norm(error, axis=1))),
@@ -163,6 +197,7 @@ def walking_figures(time: np.ndarray, traces: dict[str, np.ndarray], settle: flo
                                 [_get(traces, robot, f"{side}_foot_pose", 7) for side in ("left", "right")],
                                 _get(traces, robot, "contacts", 2))
         out["zmp_margin_min"] = float(np.nanmin(margin)) if np.isfinite(margin).any() else None
+        out["zmp_margin_window"] = MARGIN_WINDOW
     dt = float(np.median(np.diff(time))) if len(time) > 1 else 0.0
     worst_pos = worst_yaw = 0.0
     for side in ("left", "right"):

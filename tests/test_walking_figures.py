@@ -26,13 +26,17 @@ def _traces(offset=(0.0, 0.0), yaw=0.0):
             tr[f"pg.{side}_foot_ref[{i + 1}]"] = planned[:, i]
             tr[f"robot.{side}_foot_pose[{i + 1}]"] = actual[:, i]
     tr["robot.fallen"] = np.zeros(n)
+    # the swing foot is off the ground in single support; the right sole also unloads 50 ms early on (a weight
+    # transfer's flicker, no step)
+    tr["robot.contacts[1]"] = (phase != 2).astype(float)
+    tr["robot.contacts[2]"] = ((phase != 1) & ~((t > 0.2) & (t < 0.25))).astype(float)
     return t, tr
 
 
 def test_figures_of_hand_made_traces():
     t, tr = _traces(offset=(0.01, -0.02), yaw=0.03)
     f = walking_figures(t, tr)
-    assert f["steps_taken"] == 2 and f["fell"] is False
+    assert f["steps_taken"] == 2 and f["steps_planned"] == 2 and f["fell"] is False and f["fell_at"] is None
     assert abs(f["zmp_rms_x"] - 0.01) < 1e-12 and abs(f["zmp_rms_y"] - 0.02) < 1e-12
     assert abs(f["worst_footprint_error"] - 0.004) < 1e-12
     assert abs(f["worst_footprint_yaw_error"] - 0.03) < 1e-9
@@ -94,3 +98,15 @@ def test_support_margin_all_at_once_equals_sample_by_sample():
                 pts.append(foot[k, :2] + np.column_stack([c * half[:, 0] - s * half[:, 1], s * half[:, 0] + c * half[:, 1]]))
         want = _margin(zmp[k], _hull(np.vstack(pts))) if pts else np.nan
         assert (np.isnan(want) and np.isnan(got[k])) or got[k] == want, k
+
+
+def test_steps_are_counted_from_the_contacts_until_a_fall():
+    """Taken, not planned: a robot that falls after its first step took one step; without contacts in the traces
+    the count is unknown (None), the plan's count stays."""
+    t, tr = _traces()
+    tr["robot.fallen"] = (t >= 1.1).astype(float)
+    f = walking_figures(t, tr)
+    assert f["steps_taken"] == 1 and f["steps_planned"] == 2 and f["fell"] and abs(f["fell_at"] - 1.1) < 1e-9
+    del tr["robot.contacts[1]"], tr["robot.contacts[2]"]
+    f = walking_figures(t, tr)
+    assert f["steps_taken"] is None and f["steps_planned"] == 2
