@@ -52,6 +52,8 @@ class Port:
     size: int = 0
     lo: list[float | None] = field(default_factory=list)  # the valid range per element (None: unbounded)
     hi: list[float | None] = field(default_factory=list)
+    element_units: list[str] = field(default_factory=list)  # per element ("" none): a wrench's N, then N.m
+    element_descriptions: list[str] = field(default_factory=list)  # per element: a joint's name among them
 
 
 def check_archive(path: Path) -> None:
@@ -139,7 +141,26 @@ def read_ports(md) -> dict[str, Port]:
         port.size += size
         port.lo += [_float(getattr(v, "min", None))] * size
         port.hi += [_float(getattr(v, "max", None))] * size
+        descriptions, units = _elements(v.description or "", unit, size) if version == 3 else \
+            ([v.description or ""], [unit])
+        port.element_units += units
+        port.element_descriptions += descriptions
     return ports
+
+
+def _elements(description: str, unit: str, size: int) -> tuple[list[str], list[str]]:
+    """(description, unit) per element: an FMI 3.0 array that lists its elements ("...; elements: a, b [N], ...",
+    as cosot writes it) gives each its name and, with mixed units, its unit; else every element shares both."""
+    head, sep, listed = description.rpartition("; elements: ")
+    names = [n.strip() for n in listed.split(",")] if sep else []
+    if not sep or len(names) != size:
+        return [description] * size, [unit] * size
+    descriptions, units = [], []
+    for n in names:
+        name, _, u = n.partition(" [")
+        descriptions.append(f"{head} [{name}]")
+        units.append(u.rstrip("]") if u else unit)
+    return descriptions, units
 
 
 def _float(value) -> float | None:

@@ -26,7 +26,7 @@ from .events import compile_condition
 from .fmu import Port
 from .graph import algebraic_loops, format_cycle, gauss_seidel_order
 from .native import CsFailure, CsUnit, Phase, load_stepper
-from .plan import Link, Plan, Setting, Unit, make_setting, recorded, remove_dirs
+from .plan import Link, Plan, Setting, Unit, make_setting, recorded, remove_dirs, signal_metadata
 from .recorder import Recorder, RecordingError
 from .system import ConfigError, Connection, Event, ParamKey
 
@@ -466,7 +466,8 @@ class Master:
         rec = None
         bar = _Progress(system.stop_time - system.start_time, enabled=progress)
         try:
-            rec = Recorder(folder, names, indices, system.record.format) \
+            meta = signal_metadata(plan)
+            rec = Recorder(folder, names, indices, system.record.format, metadata=[meta[i] for i in indices]) \
                 if folder else _MemoryRecorder(names, indices)
             self._rec = rec
             every = 1 if system.record.interval is None else max(1, int(round(system.record.interval / self.h)))

@@ -483,6 +483,19 @@ def _num(value, key: str, origin: Origin) -> float:
     return float(value)
 
 
+def signal_metadata(plan: Plan) -> list[dict[str, str]]:
+    """Per signal of V's output part (as ``plan.signal_names``): its unit and description, from the FMU's model
+    description (an FMI 2.0 scalar's own; a joint vector names each joint)."""
+    out = []
+    for u in plan.units:
+        for p in u.out_ports:
+            for k in range(p.size):
+                unit = p.element_units[k] if k < len(p.element_units) else p.unit
+                text = p.element_descriptions[k] if k < len(p.element_descriptions) else p.description
+                out.append({"unit": unit or "", "description": text or ""})
+    return out
+
+
 def recorded(plan: Plan) -> np.ndarray:
     """Indices into V of the recorded signals (the output part), by the [record] patterns."""
     patterns = plan.system.record.signals

@@ -102,7 +102,7 @@ def write_atomic(path: Path, data: bytes) -> None:
 
 class Recorder:
     def __init__(self, folder: Path, names: list[str], indices: np.ndarray, fmt: str = "parquet",
-                 durable: bool | None = None):
+                 durable: bool | None = None, metadata: list[dict[str, str]] | None = None):
         self.folder = folder
         self.names = names
         self.indices = indices
@@ -120,6 +120,8 @@ class Recorder:
         folder.mkdir(parents=True, exist_ok=True)
         if fmt == "parquet":  # imported here, not at the first flush inside the step loop
             import pyarrow.parquet  # noqa: F401
+        self.metadata = metadata  # per recorded signal: unit and description, in the Parquet schema
+        self._schema = None
         self.traces_path = folder / ("traces.parquet" if fmt == "parquet" else "traces.csv")
         self.parts_dir = folder / PARTS
 
@@ -157,7 +159,13 @@ class Recorder:
     def _table(self, data: np.ndarray):
         import pyarrow as pa
 
-        return pa.table({name: data[:, i] for i, name in enumerate(["time", *self.names])})
+        if self._schema is None:  # once: every column's unit and description, as field metadata
+            meta = self.metadata or [{}] * len(self.names)
+            fields = [pa.field("time", pa.float64(), metadata={"unit": "s", "description": "simulated time"})]
+            fields += [pa.field(n, pa.float64(), metadata={k: v for k, v in m.items() if v} or None)
+                       for n, m in zip(self.names, meta)]
+            self._schema = pa.schema(fields, metadata={"producer": "cosot"})
+        return pa.Table.from_arrays([data[:, i] for i in range(data.shape[1])], schema=self._schema)
 
     def _write_part(self, data: np.ndarray) -> None:
         import pyarrow.parquet as pq

@@ -1,5 +1,5 @@
 /* A clock FMU that fails on request, for tests/test_fault_injection.py: parameter `mode` (0 none,
- * 1 segfault, 2 abort, 3 hang in doStep, 4 return Error) takes effect at the first doStep from t >= `at`.
+ * 1 segfault, 2 abort, 3 hang in doStep (20 s), 4 return Error) takes effect at the first doStep from t >= `at`.
  * Outputs: the time at the end of the last step (`clock`) and twice it (`twice`). */
 #include <stdlib.h>
 #include <unistd.h>
@@ -22,8 +22,11 @@ static int step(cs_instance *inst, double t, double h) {
         }
         case 2:
             abort();
-        case 3:
-            for (;;) sleep(1);
+        case 3: /* long past any test's patience, but not forever: the thread the master left behind
+                 * returns before the test session ends instead of sleeping through the interpreter's exit */
+            for (int k = 0; k < 20; k++) sleep(1);
+            CS_LOG_ERROR(inst, "fault injected at t = %g s: hung for 20 s", t);
+            return 1;
         case 4:
             CS_LOG_ERROR(inst, "fault injected at t = %g s", t);
             return 1;

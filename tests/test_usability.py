@@ -1,4 +1,4 @@
-"""A name looked up and not found is answered with the closest one; `cosot --version`."""
+"""What a user meets: a name looked up and not found answered with the closest one, `cosot --version`, graph, simulate, --quiet and --log-fmu, the progress bar, results as Arrow or pandas, and the units, descriptions and joint names in the traces."""
 
 from __future__ import annotations
 
@@ -138,3 +138,20 @@ def test_simulate_one_fmu_like_fmpy(admittance_fmus, tmp_path):
     assert abs(data[-1][col] - 0.0125 * (2 - 0.1 * (1 - np.exp(-20)))) < 1e-6   # M 8, B 80: x(t) closed form
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert _cosot("simulate", str(tmp_path / "missing.fmu")).returncode == 2
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_traces_carry_units_and_descriptions(admittance_fmus, tmp_path, version):
+    """Every Parquet column says its unit and what it is, each element its own (a displacement: m, then rad)."""
+    import pyarrow.parquet as pq
+
+    fmu = getattr(admittance_fmus, f"fmi{version}")
+    graph = tmp_path / "g.toml"
+    graph.write_text(f'[system]\nstop_time = 0.05\nstep = 0.01\n\n[[components]]\nname = "adm"\nfmu = "{fmu}"\n')
+    load_system(graph).run(out=tmp_path / "run", reports="none")
+    schema = pq.read_schema(tmp_path / "run" / "traces.parquet")
+    meta = {n: {k.decode(): v.decode() for k, v in (schema.field(n).metadata or {}).items()} for n in schema.names}
+    assert meta["time"]["unit"] == "s"
+    assert meta["adm.displacement[1]"]["unit"] == "m" and meta["adm.displacement[4]"]["unit"] == "rad"
+    assert meta["adm.displacement[4]"]["description"].endswith("[rx]")
+    assert meta["adm.velocity[6]"]["unit"] == "rad/s"
