@@ -165,7 +165,10 @@ class Recorder:
             fields += [pa.field(n, pa.float64(), metadata={k: v for k, v in m.items() if v} or None)
                        for n, m in zip(self.names, meta)]
             self._schema = pa.schema(fields, metadata={"producer": "cosot"})
-        return pa.Table.from_arrays([data[:, i] for i in range(data.shape[1])], schema=self._schema)
+        # columns from their buffers: pa.array(numpy) would probe for pandas, and import it if installed (0.3 s)
+        columns = [pa.Array.from_buffers(pa.float64(), len(data), [None, pa.py_buffer(np.ascontiguousarray(data[:, i]))])
+                   for i in range(data.shape[1])]
+        return pa.Table.from_arrays(columns, schema=self._schema)
 
     def _write_part(self, data: np.ndarray) -> None:
         import pyarrow.parquet as pq

@@ -64,7 +64,7 @@ def test_parsecmd_errors_name_the_file_and_line(walking_fmus, tmp_path):
     with pytest.raises(ConfigError, match=r"bad\.toml:\d+: component 'pg': parsecmd: .*stepheigth"):
         load_system(bad, entities.COMMAND_PARSERS).run()
     with pytest.raises(ConfigError, match="no command parser for model 'pg'"):
-        load_system(CONFIG).run()  # the orchestrator alone knows no entity's commands
+        load_system(CONFIG, {}).run()  # handed no parsers, the orchestrator knows no entity's commands
 
 
 @pytest.mark.parametrize("version", [2, 3])
