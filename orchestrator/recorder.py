@@ -166,8 +166,8 @@ class Recorder:
                        for n, m in zip(self.names, meta)]
             self._schema = pa.schema(fields, metadata={"producer": "cosot"})
         # columns from their buffers: pa.array(numpy) would probe for pandas, and import it if installed (0.3 s)
-        columns = [pa.Array.from_buffers(pa.float64(), len(data), [None, pa.py_buffer(np.ascontiguousarray(data[:, i]))])
-                   for i in range(data.shape[1])]
+        columns = [pa.Array.from_buffers(pa.float64(), len(data), [None, pa.py_buffer(np.ascontiguousarray(column))])
+                   for column in data.T]
         return pa.Table.from_arrays(columns, schema=self._schema)
 
     def _write_part(self, data: np.ndarray) -> None:

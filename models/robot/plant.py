@@ -43,32 +43,42 @@ def _standing_hand_poses(model_dir: Path, q0: np.ndarray) -> tuple[np.ndarray, n
 def entity(model_dir: Path, name: str = "robot") -> Entity:
     """The robot entity for the MJCF folder ``model_dir`` (talos.xml); its kernel lists no C sources (fmus/plant adds
     them)."""
+    nj, names = talos.NJ, list(talos.ACTUATED_JOINT_NAMES)
     q0 = np.asarray(talos.half_sitting()[7:], dtype=float)
-    names = list(talos.ACTUATED_JOINT_NAMES)
     kp = mjcf.per_joint(mjcf.DEFAULT_KP, names, "kp")
     kv = mjcf.per_joint(mjcf.DEFAULT_KV, names, "kv")
     left_hand, right_hand = _standing_hand_poses(model_dir, q0)
-    joints = Elements.uniform(talos.ACTUATED_JOINT_NAMES, "rad")
+
+    def joints(unit: str) -> Elements:  # a joint vector names each joint
+        return Elements.uniform(names, unit)
+
     pose = "pose, world frame: position (m) then unit quaternion (w, x, y, z)"
     wrench = "world axes, about the sensor: force (N) then torque (N.m)"
+    servo = "position servos (control_mode 0), pinocchio order"
     inputs = (
-        Port("q_des", talos.NJ, "rad", "joint targets of the position servos (control_mode 0), pinocchio order", q0, elements=joints),
-        Port("tau", talos.NJ, "N.m", "joint torques (control_mode 1), pinocchio order", 0.0, elements=Elements.uniform(talos.ACTUATED_JOINT_NAMES, "N.m")),
-        Port("hand_target_left", 7, "", f"the human's hand welded to the left hand: {pose}", left_hand, elements=POSE),
-        Port("hand_target_right", 7, "", f"the human's hand welded to the right hand: {pose}", right_hand, elements=POSE),
+        Port("q_des", nj, "rad", f"joint targets of the {servo}", q0, elements=joints("rad")),
+        Port("tau", nj, "N.m", "joint torques (control_mode 1), pinocchio order", 0.0, elements=joints("N.m")),
+        Port("hand_target_left", 7, "", f"the human's hand welded to the left hand: {pose}", left_hand,
+             elements=POSE),
+        Port("hand_target_right", 7, "", f"the human's hand welded to the right hand: {pose}", right_hand,
+             elements=POSE),
         Port("push_force", 3, "N", "external force on the base at its centre of mass, world frame", 0.0),
     )
     outputs = (
         Port("base_pose", 7, "", f"base (waist) {pose}", elements=POSE),
         Port("base_twist", 6, "", "base twist, world axes: linear (m/s) then angular (rad/s)", elements=TWIST),
-        Port("q", talos.NJ, "rad", "joint positions, pinocchio order", elements=joints),
-        Port("v", talos.NJ, "rad/s", "joint velocities, pinocchio order", elements=Elements.uniform(talos.ACTUATED_JOINT_NAMES, "rad/s")),
+        Port("q", nj, "rad", "joint positions, pinocchio order", elements=joints("rad")),
+        Port("v", nj, "rad/s", "joint velocities, pinocchio order", elements=joints("rad/s")),
         Port("com", 3, "m", "centre of mass of the robot, world frame"),
         Port("zmp", 2, "m", "ZMP on the ground from the ankle force/torque sensors (CoM projection without contact)"),
-        Port("left_foot_wrench", 6, "", f"what the ground applies to the robot through the left sole, {wrench}", elements=WRENCH),
-        Port("right_foot_wrench", 6, "", f"what the ground applies through the right sole, {wrench}", elements=WRENCH),
-        Port("left_wrist_wrench", 6, "", f"left wrist sensor, gravity-compensated for the gripper, {wrench}", elements=WRENCH),
-        Port("right_wrist_wrench", 6, "", f"right wrist sensor, gravity-compensated for the gripper, {wrench}", elements=WRENCH),
+        Port("left_foot_wrench", 6, "", f"what the ground applies to the robot through the left sole, {wrench}",
+             elements=WRENCH),
+        Port("right_foot_wrench", 6, "", f"what the ground applies through the right sole, {wrench}",
+             elements=WRENCH),
+        Port("left_wrist_wrench", 6, "", f"left wrist sensor, gravity-compensated for the gripper, {wrench}",
+             elements=WRENCH),
+        Port("right_wrist_wrench", 6, "", f"right wrist sensor, gravity-compensated for the gripper, {wrench}",
+             elements=WRENCH),
         Port("left_hand_pose", 7, "", f"left hand (gripper base) {pose}", elements=POSE),
         Port("right_hand_pose", 7, "", f"right hand (gripper base) {pose}", elements=POSE),
         Port("left_foot_pose", 7, "", f"left sole {pose}", elements=POSE),
@@ -77,23 +87,31 @@ def entity(model_dir: Path, name: str = "robot") -> Entity:
         Port("fallen", 1, "1", "1 once the base is lower than fallen_height"),
     )
     parameters = (
-        parameter("control_mode", 1, "1", "0: position servos on q_des, 1: torques tau", 0.0, 0.0, 1.0, tunable=False),
-        parameter("gravity", 1, "1", f"1: gravity {talos.GRAVITY} m/s2 along -z, 0: none (free floating)", 1.0, 0.0, 1.0, tunable=False),
+        parameter("control_mode", 1, "1", "0: position servos on q_des, 1: torques tau", 0.0, 0.0, 1.0,
+                  tunable=False),
+        parameter("gravity", 1, "1", f"1: gravity {talos.GRAVITY} m/s2 along -z, 0: none (free floating)", 1.0,
+                  0.0, 1.0, tunable=False),
         parameter("ground", 1, "1", "1: the floor collides, 0: no ground", 1.0, 0.0, 1.0, tunable=False),
-        parameter("timestep", 1, "s", "physics time step; doStep runs h / timestep steps", 1e-3, 1e-5, 0.01, tunable=False),
-        parameter("integrator", 1, "1", "0: implicitfast (stiff servos, contacts), 1: RK4 (accurate free-floating motion)", 0.0, 0.0, 1.0, tunable=False),
-        parameter("kp", talos.NJ, "N.m/rad", "position servo stiffness per joint", kp, 0.0, 1e6, elements=Elements.uniform(talos.ACTUATED_JOINT_NAMES, "N.m/rad")),
-        parameter("kv", talos.NJ, "N.m.s/rad", "position servo damping per joint", kv, 0.0, 1e5, elements=Elements.uniform(talos.ACTUATED_JOINT_NAMES, "N.m.s/rad")),
-        parameter("q0", talos.NJ, "rad", "initial joint positions (default: half-sitting)", q0, -np.pi, np.pi, tunable=False, elements=joints),
+        parameter("timestep", 1, "s", "physics time step; doStep runs h / timestep steps", 1e-3, 1e-5, 0.01,
+                  tunable=False),
+        parameter("integrator", 1, "1", "0: implicitfast (stiff servos, contacts), 1: RK4 (accurate free-floating "
+                  "motion)", 0.0, 0.0, 1.0, tunable=False),
+        parameter("kp", nj, "N.m/rad", "position servo stiffness per joint", kp, 0.0, 1e6,
+                  elements=joints("N.m/rad")),
+        parameter("kv", nj, "N.m.s/rad", "position servo damping per joint", kv, 0.0, 1e5,
+                  elements=joints("N.m.s/rad")),
+        parameter("q0", nj, "rad", "initial joint positions (default: half-sitting)", q0, -np.pi, np.pi,
+                  tunable=False, elements=joints("rad")),
         parameter("base_xy", 2, "m", "initial base position on the ground", 0.0, -1e3, 1e3, tunable=False),
-        parameter("settle_time", 1, "s", "physics time the robot settles in its initial posture before the run starts (0: none)", 2.0, 0.0, 60.0, tunable=False),
+        parameter("settle_time", 1, "s", "physics time the robot settles in its initial posture before the run "
+                  "starts (0: none)", 2.0, 0.0, 60.0, tunable=False),
         parameter("hand_coupling", 2, "1", "1: the human's hand is welded (left, right)", 0.0, 0.0, 1.0),
         parameter("contact_threshold", 1, "N", "vertical force above which a sole is in contact", 20.0, 0.0, 1e4),
         parameter("fallen_height", 1, "m", "base height below which the robot has fallen", 0.5, 0.0, 2.0),
     )
     return Entity(
         name=name,
-        description=f"Talos (example-robot-data talos_reduced, {talos.NJ} joints + free flyer) simulated by MuJoCo",
+        description=f"Talos (example-robot-data talos_reduced, {nj} joints + free flyer) simulated by MuJoCo",
         inputs=inputs, outputs=outputs, parameters=parameters,
         kernel=CKernel(SYMBOL),
         step_multiple_of="timestep",  # doStep runs h / timestep whole physics steps

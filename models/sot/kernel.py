@@ -118,7 +118,8 @@ def build_entity(stack: StackOfTasks, robot_data: RobotData, prefix: str = "sot"
         inputs.append(port(f"{name}_active", 1, "1", f"1: task {name} is in the stack, 0: dropped", 1.0))
 
     outputs = (
-        port("q_des", nj, "rad", "commanded joint angles (the integrated command of the last tick)", q0[7:], elements=joints("rad")),
+        port("q_des", nj, "rad", "commanded joint angles (the integrated command of the last tick)", q0[7:],
+             elements=joints("rad")),
         port("base_pose_des", 7, "", "base pose the command moves to: position [m], quaternion (w, x, y, z)",
              _pose_wxyz(q0), elements=POSE),
         port("dq", nv, "", "joint velocity of the last tick: base twist in the base frame [m/s, rad/s], "
@@ -140,8 +141,10 @@ def build_entity(stack: StackOfTasks, robot_data: RobotData, prefix: str = "sot"
                   "rate would exceed its limit", 1.0, 0.0, 1.0),
         parameter("velocity_limits", nj, "rad/s", "joint speed limits for the scaling", robot_data.velocity,
                   1e-6, 1e3, elements=joints("rad/s")),
-        parameter("joint_lower", nj, "rad", "lower joint limits for the clamp", robot_data.lower, elements=joints("rad")),
-        parameter("joint_upper", nj, "rad", "upper joint limits for the clamp", robot_data.upper, elements=joints("rad")),
+        parameter("joint_lower", nj, "rad", "lower joint limits for the clamp", robot_data.lower,
+                  elements=joints("rad")),
+        parameter("joint_upper", nj, "rad", "upper joint limits for the clamp", robot_data.upper,
+                  elements=joints("rad")),
         parameter("q_init", nj, "rad", "commanded joints before the first tick", q0[7:], elements=joints("rad")),
         parameter("base_pose_init", 7, "", "base_pose_des before the first tick", _pose_wxyz(q0), elements=POSE),
     ]
