@@ -54,6 +54,22 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return status
 
 
+def _overrides(items: list[str] | None, command: str, form: str, prefix: str = "") -> dict | None:
+    """The ``--set KEY=VALUE`` options as {prefix + KEY: value}; None (the error printed) for a bad one."""
+    overrides = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            print(f"{command}: --set {item}: write {form}=value", file=sys.stderr)
+            return None
+        try:
+            overrides[prefix + key.strip()] = _parse_value(value.strip())
+        except ValueError as exc:
+            print(f"{command}: --set {key.strip()}: {exc}", file=sys.stderr)
+            return None
+    return overrides
+
+
 def _parse_value(text: str):
     import json
 
@@ -87,21 +103,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .api import default_run_folder, load_system
     from .system import ConfigError
 
-    overrides = {}
-    for item in args.set or []:
-        key, sep, value = item.partition("=")
-        if not sep:
-            print(f"cosot run: --set {item}: write component.parameter=value", file=sys.stderr)
-            return 2
-        try:
-            overrides[key.strip()] = _parse_value(value.strip())
-        except ValueError as exc:
-            print(f"cosot run: --set {key.strip()}: {exc}", file=sys.stderr)
-            return 2
+    overrides = _overrides(args.set, "cosot run", "component.parameter")
+    if overrides is None:
+        return 2
     try:
-        from ..fmus.entities import COMMAND_PARSERS
-
-        system = load_system(args.config, COMMAND_PARSERS).with_overrides(stop_time=args.stop_time, step=args.step,
+        system = load_system(args.config).with_overrides(stop_time=args.stop_time, step=args.step,
                                                          master=args.master, set=overrides)
         if not args.no_build:
             _build_entities(system.system)
@@ -250,14 +256,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     system = System(name=comp.name, source=path.resolve(), components=[comp], connections=[], stop_time=stop,
                     step=step, settings_origin=origin)
     system.record.rerun = False
-    overrides = {}
-    for item in args.set or []:
-        key, _, value = item.partition("=")
-        try:
-            overrides[f"{comp.name}.{key.strip()}"] = _parse_value(value.strip())
-        except ValueError as exc:
-            print(f"cosot simulate: --set {key.strip()}: {exc}", file=sys.stderr)
-            return 2
+    overrides = _overrides(args.set, "cosot simulate", "name", prefix=f"{comp.name}.")
+    if overrides is None:
+        return 2
     try:
         result = LoadedSystem(system, {}).run(progress=not math.isinf(stop), set=overrides)
     except ConfigError as exc:
