@@ -168,9 +168,9 @@ def fmi2(spec: Entity, guid: str, sources: list[str]) -> bytes:
         if name.endswith(".c"):
             ET.SubElement(files, "File", name=name)
     _header(root, spec)
-    if spec.step_multiple_of:  # cosot's annotation: the communication step must be a multiple of it
+    if spec.step_multiple_of or spec.fall_indicator:  # cosot's annotations (README, "Entities ...")
         tool = ET.SubElement(ET.SubElement(root, "VendorAnnotations"), "Tool", name="cosot")
-        ET.SubElement(tool, "StepMultipleOf", parameter=spec.step_multiple_of)
+        _cosot_annotations(ET.SubElement(tool, "Annotations"), spec)  # FMI 2.0's Tool holds one element
     mv = ET.SubElement(root, "ModelVariables")
     index: dict[tuple[str, int], int] = {}  # (name, element) -> 1-based index in ModelVariables
     n = 0
@@ -270,10 +270,19 @@ def fmi3(spec: Entity, token_: str) -> bytes:
         ET.SubElement(ms, "Output", attrs)
     for port in spec.outputs:
         ET.SubElement(ms, "InitialUnknown", valueReference=str(vrs[port.name]))
-    if spec.step_multiple_of:  # cosot's annotation: the communication step must be a multiple of it
+    if spec.step_multiple_of or spec.fall_indicator:  # cosot's annotations (README, "Entities ...")
         note = ET.SubElement(ET.SubElement(root, "Annotations"), "Annotation", type="cosot")
-        ET.SubElement(note, "StepMultipleOf", parameter=spec.step_multiple_of)
+        _cosot_annotations(note, spec)
     return _serialize(root)
+
+
+def _cosot_annotations(holder, spec: Entity) -> None:
+    """StepMultipleOf: every communication step is a whole multiple of that parameter; FallIndicator: the
+    output that is >= 0.5 once the robot has fallen."""
+    if spec.step_multiple_of:
+        ET.SubElement(holder, "StepMultipleOf", parameter=spec.step_multiple_of)
+    if spec.fall_indicator:
+        ET.SubElement(holder, "FallIndicator", output=spec.fall_indicator)
 
 
 def build_description(spec: Entity, sources: list[str], include: str | None = None, libraries=()) -> bytes:

@@ -215,6 +215,9 @@ class Entity:
     """A scalar parameter every communication step must be a whole multiple of (the plant's physics
     ``timestep``): the FMU declares it in its model description (cosot's vendor annotation), so that the
     orchestrator checks it at load; the kernel refuses such a step at doStep too."""
+    fall_indicator: str | None = None
+    """A scalar output that is >= 0.5 once the robot has fallen (the plant's ``fallen``): the FMU declares it
+    in cosot's vendor annotation, and the orchestrator ends such a run with the status ``fell`` and its time."""
 
     def __post_init__(self) -> None:
         validate(self)
@@ -290,6 +293,10 @@ def validate(entity: Entity) -> None:
         if p is None or p.size != 1 or not p.min > 0:
             raise EntityError(f"{where}: step_multiple_of '{entity.step_multiple_of}' must be a scalar parameter "
                               "with min > 0")
+    if entity.fall_indicator is not None:
+        p = next((p for p in entity.outputs if p.name == entity.fall_indicator), None)
+        if p is None or p.size != 1:
+            raise EntityError(f"{where}: fall_indicator '{entity.fall_indicator}' must be a scalar output")
     seen: set[str] = set()
     for group in (entity.inputs, entity.outputs, entity.parameters):
         for item in group:

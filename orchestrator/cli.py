@@ -125,20 +125,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if result.error is not None:
             print(f"cosot run: {result.error}", file=sys.stderr)
             return EXIT_STATUS.get(result.status, 1)
-        return 0
+        return EXIT_STATUS.get(result.status, 0)
     s = result.summary
     print(f"{s['system']}: {s['status']} at t = {s['simulated_time'] + s['start_time']:.6g} s, "
           f"{s['simulated_time']:.6g} s simulated in {s['wall_time']:.3f} s "
           f"(real-time factor {s['real_time_factor']:.1f}), master {s['wall_time_master']:.3f} s")
     for name, wall in s["wall_time_per_component"].items():
         print(f"  {name:<16} {wall:.3f} s")
+    if s.get("fell"):
+        print(f"  FELL: '{s['fell']['component']}' fell at t = {s['fell']['time']:.3f} s")
     walking = result.summary.get("walking")
     if walking is not None:
         taken = walking.get("steps_taken")
         steps = (f"{taken} steps taken ({walking.get('steps_planned')} planned)" if taken is not None else
                  f"{walking.get('steps_planned')} steps planned (no contacts recorded)")
-        if walking["fell"]:
-            print(f"  FELL at t = {walking.get('fell_at', float('nan')):.3f} s")
         print(f"  walking: {steps}, fell: {walking['fell']}, ZMP RMS error "
               f"x {1e3 * walking['zmp_rms_x']:.1f} mm, y {1e3 * walking['zmp_rms_y']:.1f} mm, worst footprint "
               f"{1e3 * walking['worst_footprint_error']:.1f} mm / {walking['worst_footprint_yaw_error']:.3f} rad")
@@ -159,10 +159,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if result.error is not None:
         print(f"cosot run: {result.error}", file=sys.stderr)
         return EXIT_STATUS.get(result.status, 1)
-    return 0
+    return EXIT_STATUS.get(result.status, 0)
 
 
-EXIT_STATUS = {"ok": 0, "error": 1, "timeout": 124, "interrupted": 130, "terminated": 143}
+EXIT_STATUS = {"ok": 0, "error": 1, "fell": 3, "timeout": 124, "interrupted": 130, "terminated": 143}
 """`cosot run`'s exit status per run status (README, "Run folders"); 2 is a refused config or run folder"""
 
 
@@ -341,6 +341,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
+    """The system as an .ssp; warns about what other SSP runners will not do (events, FMI 3.0)."""
+    from ..fmus.entities import COMMAND_PARSERS  # a pg's parsecmd is written as its parameter values
     from .api import build_root, read_system
     from .plan import resolve_fmu
     from .ssp import write_ssp
@@ -348,16 +350,36 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
 
     try:
         system = read_system(args.config)
+        if args.fmi is not None:
+            for comp in system.components:
+                if not (comp.fmu.endswith(".fmu") or "/" in comp.fmu):
+                    comp.fmi = args.fmi
         if not args.no_build:
             _build_entities(system)
-        for comp in system.components:
-            comp.path = comp.path or resolve_fmu(comp, build_root(), system.source.parent)
-        out = write_ssp(system, Path(args.output))
+        out = write_ssp(system, Path(args.output), fmi=args.fmi, command_parsers=COMMAND_PARSERS)
     except ConfigError as exc:
         print(f"cosot export-ssp: {exc}", file=sys.stderr)
         return 2
+    if system.events:
+        names = ", ".join(f"'{e.name}'" if e.name else f"'{e.when}'" for e in system.events)
+        print(f"cosot export-ssp: warning: {len(system.events)} event(s) ({names}) are in cosot's own annotation "
+              "(org.cosot): cosot runs them, other SSP tools (FMPy, libcosim, OMSimulator) will not fire them",
+              file=sys.stderr)
+    fmi3 = [c.name for c in system.components
+            if _fmi_version(c.path or resolve_fmu(c, build_root(), system.source.parent)) == 3]
+    if fmi3:
+        print(f"cosot export-ssp: warning: FMI 3.0 components ({', '.join(fmi3)}): FMPy's SSP runner and libcosim "
+              "load FMI 1.0/2.0 only; cosot runs it (--fmi 2 writes the FMI 2.0 builds)", file=sys.stderr)
     print(f"wrote {out}")
     return 0
+
+
+def _fmi_version(path) -> int:
+    import zipfile
+    import xml.etree.ElementTree as ET
+
+    with zipfile.ZipFile(path) as z:
+        return int(ET.fromstring(z.read("modelDescription.xml")).get("fmiVersion", "2")[0])
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -458,6 +480,8 @@ def parser() -> argparse.ArgumentParser:
     e.add_argument("config")
     e.add_argument("output", help="the .ssp to write")
     e.add_argument("--no-build", action="store_true", help="do not (re)build cosot's FMUs first")
+    e.add_argument("--fmi", type=int, choices=(2, 3), help="the FMI version of every cosot entity's build "
+                   "(default: the graph file's, FMI 3.0; FMPy's SSP runner and libcosim need 2)")
     e.set_defaults(run=_cmd_export_ssp)
 
     rp = sub.add_parser("report", help="write a run folder's self-contained report.html")

@@ -43,7 +43,7 @@ class SimulationError(RuntimeError):
 
 @dataclass
 class RunResult:
-    status: str  # "ok", "error", "interrupted", "terminated", "timeout" (README, "Run folders")
+    status: str  # "ok", "fell", "error", "interrupted", "terminated", "timeout" (README, "Run folders")
     folder: Path | None
     time: np.ndarray
     traces: dict[str, np.ndarray]
@@ -464,6 +464,10 @@ class Master:
         t = system.start_time
         status, error = "ok", None
         rec = None
+        # the outputs that say a robot fell (cosot's FallIndicator annotation): (component, index into V)
+        falls = [(u.name, plan.signal_names.index(f"{u.name}.{u.fall_indicator}")) for u in plan.units
+                 if u.fall_indicator and f"{u.name}.{u.fall_indicator}" in plan.signal_names]
+        self._fell = None
         bar = _Progress(system.stop_time - system.start_time, enabled=progress)
         try:
             meta = signal_metadata(plan)
@@ -490,6 +494,8 @@ class Master:
                     if now and not ev.previous and not (ev.event.once and ev.fired):
                         self._fire(ev, t)
                     ev.previous = now
+                if falls and self._fell is None:
+                    self._fell = next(({"component": c, "time": t} for c, i in falls if self.V[i] >= 0.5), None)
                 if (n + 1) % every == 0:
                     rec.record(t, self.V)
                 if (n & 255) == 0:
@@ -534,7 +540,11 @@ class Master:
                 remove_dirs(plan.unzip_dirs)
         wall = time.perf_counter() - wall0
         times, traces = rec.traces()
+        if status == "ok" and self._fell is not None:
+            status = "fell"
         summary = self._summary(status, error, t, wall, loop)
+        if falls:
+            summary["fell"] = self._fell  # None: it has a robot that did not fall
         return RunResult(status, folder, times, traces, summary, error)
 
     def _stopped(self, t: float) -> tuple[str, SimulationError]:

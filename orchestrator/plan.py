@@ -62,6 +62,7 @@ class Unit:
     settings: list[Setting] = field(default_factory=list)  # comp.parameters, parsed, in their order
     wall: float = 0.0
     step_multiple_of: str | None = None  # a parameter its communication step must be a multiple of
+    fall_indicator: str | None = None  # an output >= 0.5 once the robot fell (cosot's FallIndicator annotation)
 
     @property
     def name(self) -> str:
@@ -180,7 +181,8 @@ def _load_units(system: System, build_root: Path, unzip_dirs: list[str]) -> list
         except FMUError as exc:
             discard(unzipdir)  # a refused FMU leaves no extraction (its cache entry included)
             raise ConfigError(comp.origin, f"component '{comp.name}': {exc}") from None
-        unit = Unit(comp=comp, slave=slave, ports=ports, step_multiple_of=step_multiple_of(unzipdir))
+        unit = Unit(comp=comp, slave=slave, ports=ports, step_multiple_of=step_multiple_of(unzipdir),
+                    fall_indicator=cosot_annotation(unzipdir, "FallIndicator", "output"))
         unit.out_ports = [p for p in ports.values() if p.causality == "output" and p.type in REAL_TYPES]
         _feedthrough(unit, md)
         units.append(unit)
@@ -189,8 +191,13 @@ def _load_units(system: System, build_root: Path, unzip_dirs: list[str]) -> list
 
 def step_multiple_of(unzipdir: str) -> str | None:
     """The parameter a cosot FMU says every communication step must be a whole multiple of (its vendor
-    annotation ``StepMultipleOf``: FMI 2.0 VendorAnnotations/Tool[@name='cosot'], FMI 3.0
-    Annotations/Annotation[@type='cosot']), or None."""
+    annotation ``StepMultipleOf``), or None."""
+    return cosot_annotation(unzipdir, "StepMultipleOf", "parameter")
+
+
+def cosot_annotation(unzipdir: str, name: str, attribute: str) -> str | None:
+    """``attribute`` of cosot's vendor annotation ``name`` in an FMU's model description (FMI 2.0
+    VendorAnnotations/Tool[@name='cosot'], FMI 3.0 Annotations/Annotation[@type='cosot']), or None."""
     import xml.etree.ElementTree as ET
 
     try:
@@ -199,9 +206,9 @@ def step_multiple_of(unzipdir: str) -> str | None:
         return None
     for tool in [*root.findall("VendorAnnotations/Tool[@name='cosot']"),
                  *root.findall("Annotations/Annotation[@type='cosot']")]:
-        el = tool.find("StepMultipleOf")
-        if el is not None and el.get("parameter"):
-            return el.get("parameter")
+        el = tool.find(f".//{name}")  # FMI 2.0 nests them in one element (a Tool holds one)
+        if el is not None and el.get(attribute):
+            return el.get(attribute)
     return None
 
 

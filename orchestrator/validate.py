@@ -64,7 +64,7 @@ class Runs:
             result = system.run(folder, reports="wait", **overrides)
             self.log(f"  ran {name}: {config.relative_to(ROOT) if config.is_relative_to(ROOT) else config} "
                      f"({result.status}, {time.perf_counter() - t0:.1f} s with its report)")
-            if result.status != "ok":
+            if result.status not in ("ok", "fell"):  # a fall is a row that fails, not a broken suite
                 raise RuntimeError(f"run {name} failed: {result.error}")
             self.done[name] = result
         return self.done[name]

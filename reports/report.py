@@ -486,7 +486,7 @@ table{border-collapse:collapse;font-size:0.9em} td,th{border:1px solid #ddd;padd
 th{background:#f4f4f4} td.num{text-align:right;font-variant-numeric:tabular-nums}
 .pass{color:#18794e;font-weight:600} .fail{color:#c0262d;font-weight:600}
 figure{margin:0.8em 0} figure svg{max-width:100%;height:auto} figcaption{font-size:0.85em;color:#555}
-.graph svg{max-width:100%;height:auto} .status-ok{color:#18794e} .status-error,.status-interrupted{color:#c0262d}
+.graph svg{max-width:100%;height:auto} .status-ok{color:#18794e} .status-error,.status-interrupted,.status-fell{color:#c0262d}
 pre{background:#f7f7f7;padding:0.5em;overflow:auto;font-size:0.8em}
 """
 
@@ -528,7 +528,9 @@ def write_report(folder: str | Path, out: str | Path | None = None, table=None, 
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>cosot report: {e(name)}</title>"
              f"<style>{CSS}</style></head><body>",
              f"<h1>{e(name)}</h1><p>run folder <code>{e(str(folder))}</code>, status "
-             f"<b class='status-{e(status)}'>{e(status)}</b>" + (f": {e(str(summary.get('error')))}"
+             f"<b class='status-{e(status)}'>{e(status)}</b>" +
+             (f" (FELL at t = {summary['fell']['time']:.3f} s)" if summary.get("fell") else "") +
+             (f": {e(str(summary.get('error')))}"
                                                                    if summary.get("error") else "") + "</p>"]
     # what ran
     ran = [("config", summary.get("config")), ("master", summary.get("master")), ("macro step [s]", summary.get("step")),

@@ -146,3 +146,53 @@ def test_a_moved_copy_runs_without_python(robot, tmp_path, version):
     proc = run_driver(driver, moved, "bench", 20, 0.005, tmp_path / "unzip")
     assert proc.returncode == 0, proc.stderr
     assert parse_bench(proc.stdout)["doStep_ns"] > 0
+
+
+def test_a_fall_is_a_status_of_its_own(robot, tmp_path):
+    """The robot in torque mode with no torque falls: `cosot run` ends with status "fell" and exit 3, the
+    time of the fall in summary.json and a FELL line, although nothing records the `fallen` output (the
+    FMU's FallIndicator annotation is what the master watches). A robot that stands ends "ok", fell null."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    def run(name, params):
+        config = tmp_path / f"{name}.toml"
+        config.write_text(f"""
+[system]
+stop_time = 2.0
+step = 0.005
+[[components]]
+name = "robot"
+fmu = "{robot.fmi3}"
+parameters = {{ {params} }}
+[record]
+signals = ["robot.base_pose"]
+rerun = false
+""")
+        proc = subprocess.run([sys.executable, "-m", "cosot.orchestrator.cli", "run", str(config), "--no-build",
+                               "--quiet" if name == "quiet" else "--out", *(() if name == "quiet" else
+                                                                           (str(tmp_path / name),))],
+                              capture_output=True, text=True, timeout=120, env={**os.environ,
+                                                                               "COSOT_INIT_CACHE": "0"})
+        return proc
+
+    proc = run("falls", "control_mode = 1.0, settle_time = 0.0")
+    assert proc.returncode == 3, (proc.returncode, proc.stdout, proc.stderr)
+    summary = json.loads((tmp_path / "falls" / "summary.json").read_text())
+    assert summary["status"] == "fell" and summary["fell"]["component"] == "robot", summary
+    import pyarrow.parquet as pq
+
+    z = np.asarray(pq.read_table(tmp_path / "falls" / "traces.parquet").column("robot.base_pose[3]"))
+    t = np.arange(len(z)) * 0.005
+    first = t[np.argmax(z < 0.5)]  # the plant's fallen_height, by default 0.5 m
+    assert summary["fell"]["time"] == pytest.approx(first, abs=1e-9), (summary["fell"], first)
+    assert f"FELL: 'robot' fell at t = {first:.3f} s" in proc.stdout, proc.stdout
+    assert run("quiet", "control_mode = 1.0, settle_time = 0.0").returncode == 3
+
+    proc = run("stands", "settle_time = 0.0")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    summary = json.loads((tmp_path / "stands" / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["fell"] is None, summary
+    assert "FELL" not in proc.stdout

@@ -115,6 +115,7 @@ def entity(model_dir: Path, name: str = "robot") -> Entity:
         inputs=inputs, outputs=outputs, parameters=parameters,
         kernel=CKernel(SYMBOL),
         step_multiple_of="timestep",  # doStep runs h / timestep whole physics steps
+        fall_indicator="fallen",  # a run in which it falls ends with the status "fell"
         default_step=0.005, default_stop=2.0,
         resources=((model_dir, "talos"),),
         documentation=__doc__,
