@@ -26,6 +26,7 @@ N, WIDTH, STEPS, H = 20, 40, 10_000, 0.001
 
 def main() -> None:
     import fmpy.ssp.simulation as fmpy_ssp
+    from fmpy.ssp.ssd import read_ssv
 
     print(f"machine: {describe()}")
     with tempfile.TemporaryDirectory() as tmp:
@@ -45,7 +46,8 @@ def main() -> None:
         assert cosot.status == "ok", cosot.error
 
         t0 = time.perf_counter()
-        theirs = fmpy_ssp.simulate_ssp(str(ssp), stop_time=STEPS * H, step_size=H)
+        theirs = fmpy_ssp.simulate_ssp(str(ssp), stop_time=STEPS * H, step_size=H,  # as README's "SSP export"
+                                       parameter_set=read_ssv(str(ssp), resource="resources/parameters.ssv"))
         t_fmpy = time.perf_counter() - t0
         print(f"chain of {N} FMI 2.0 components x {WIDTH} connected reals, {STEPS} macro steps "
               f"({len(theirs)} rows from FMPy, {len(cosot.time)} from cosot)")

@@ -369,7 +369,7 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
             if _fmi_version(c.path or resolve_fmu(c, build_root(), system.source.parent)) == 3]
     if fmi3:
         print(f"cosot export-ssp: warning: FMI 3.0 components ({', '.join(fmi3)}): FMPy's SSP runner and libcosim "
-              "load FMI 1.0/2.0 only; cosot runs it (--fmi 2 writes the FMI 2.0 builds)", file=sys.stderr)
+              "load FMI 1.0/2.0 only; cosot runs them (--fmi 2 writes the FMI 2.0 builds)", file=sys.stderr)
     print(f"wrote {out}")
     return 0
 

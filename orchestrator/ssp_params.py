@@ -1,4 +1,4 @@
-"""SSP parameter sets (.ssv files and inline ssv:ParameterSet) as name -> value, and OMSimulator/cosot settings.
+"""SSP parameter sets (.ssv files and inline ssv:ParameterSet) as name -> value, and the step annotations.
 
 Values are floats, or lists of floats for SSP 2.0 array values ("1 2 3",
 row-major as in FMI). cosot sets Real/Float64 variables only, so other types
@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .ssp_xml import COSOT, OMS, SSC, SSD, SSV, Package, origin, parse_xml, tag
+from .ssp_xml import COSOT, OMS, OSP, SSC, SSD, SSV, Package, origin, parse_xml, tag
 from .system import ConfigError, Origin
 
 REAL_TAGS = ("Real", "Float64", "Float32")
@@ -99,7 +99,8 @@ def annotations(el, kind: str):
 
 
 def read_settings(system_el, root_el, file: str) -> Settings:
-    """cosot's annotation first, else OMSimulator's FixedStepMaster stepSize (with or without oms:Annotations)."""
+    """cosot's annotation first, else OMSimulator's FixedStepMaster stepSize (with or without oms:Annotations),
+    else libcosim's FixedStepAlgorithm baseStepSize (com.opensimulationplatform, in the DefaultExperiment)."""
     s = Settings()
     for holder in (system_el, root_el):
         for content in annotations(holder, "org.cosot"):
@@ -112,6 +113,13 @@ def read_settings(system_el, root_el, file: str) -> Settings:
                 master = next(content.iter(tag(OMS, "FixedStepMaster")), None)
                 if master is not None and master.get("stepSize"):
                     s.step = positive(master.get("stepSize"), origin(file, master), "stepSize")
+    experiment = root_el.find(tag(SSD, "DefaultExperiment"))
+    if s.step is None and experiment is not None:
+        for content in annotations(experiment, "com.opensimulationplatform"):
+            algorithm = next(content.iter(tag(OSP, "FixedStepAlgorithm")), None)
+            if algorithm is not None and algorithm.get("baseStepSize"):
+                s.step = positive(algorithm.get("baseStepSize"), origin(file, algorithm), "baseStepSize")
+                break
     if s.attributes and "step" in s.attributes:
         s.step = positive(s.attributes["step"], Origin(file), "the cosot step")
     return s

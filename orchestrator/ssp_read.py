@@ -18,9 +18,9 @@ from pathlib import Path
 from lxml import etree
 
 from .ssp_params import Binding, annotations, positive, read_binding, read_settings
-from .ssp_xml import COSOT, SSD, Package, open_package, origin, parse_xml, tag
+from .ssp_xml import COSOT, OSP, SSD, Package, open_package, origin, parse_xml, tag
 from .limits import check_timing
-from .system import Component, ConfigError, Connection, Origin, PortRef, Record, System
+from .system import Component, ConfigError, Connection, Event, Origin, PortRef, Record, System
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _ELEMENT = re.compile(r"^(.+)\[(\d+)\]$")
@@ -103,6 +103,7 @@ class _Reader:
         if not system.components:
             raise ConfigError(self.where(top), "the system has no components (FMUs) to run")
         system.connections = self.connections()
+        system.events = self.events(top)
         return system
 
     def walk(self, el, path: Path_) -> None:
@@ -156,7 +157,10 @@ class _Reader:
             raise ConfigError(where, f"component '{dotted}' has no source (the FMU it runs)")
         e = _Element(path, where, self.connectors(el), is_system=False,
                      fmu=self.package.resolve(source, where, f"component '{dotted}': source"))
-        for content in annotations(el, "org.cosot"):
+        for content in annotations(el, "com.opensimulationplatform"):  # libcosim's step of one component
+            if content.tag == tag(OSP, "StepSizeHint") and content.get("value"):
+                e.step = positive(content.get("value"), self.where(content), "the StepSizeHint")
+        for content in annotations(el, "org.cosot"):  # cosot's own wins
             if content.tag == tag(COSOT, "Component") and content.get("step"):
                 e.step = positive(content.get("step"), self.where(content), "the component step")
         self.elements[path] = e
@@ -295,6 +299,67 @@ class _Reader:
             raise ConfigError(self.elements[m[0]].origin, f"connector '{name}': multi-index elements are not "
                                                           "supported; connect FMI 2.0 scalars or whole ports")
         return PortRef(comp, name)
+
+    # ------------------------------------------------------------------ events
+
+    def events(self, top) -> list[Event]:
+        out = []
+        for content in annotations(top, "org.cosot"):
+            if content.tag != tag(COSOT, "Settings"):
+                continue
+            for el in content.iterfind(tag(COSOT, "Event")):
+                where = self.where(el)
+                when, once = el.get("when"), el.get("once", "true")
+                if not when:
+                    raise ConfigError(where, "a cosot:Event without a 'when' condition")
+                if once not in ("true", "false"):
+                    raise ConfigError(where, f"cosot:Event once='{once}' must be 'true' or 'false'")
+                event = Event(when=when, origin=where, name=el.get("name", ""), once=once == "true")
+                for child in el:
+                    if not isinstance(child.tag, str):
+                        continue
+                    local = etree.QName(child).localname
+                    if child.tag in (tag(COSOT, "Plug"), tag(COSOT, "Unplug")):
+                        getattr(event, local.lower()).append(self.event_connection(child))
+                    elif child.tag == tag(COSOT, "Set"):
+                        event.set[self.event_variable(child)] = self.event_value(child)
+                    else:
+                        raise ConfigError(self.where(child), f"cosot:{local} in a cosot:Event: expected cosot:Plug, "
+                                                             "cosot:Unplug or cosot:Set")
+                out.append(event)
+        return out
+
+    def event_connection(self, el) -> Connection:
+        where = self.where(el)
+        ends = []
+        for side in ("start", "end"):
+            name, conn = el.get(f"{side}Element"), el.get(f"{side}Connector")
+            if not name or not conn:
+                raise ConfigError(where, f"the event's connection has no {side}Element or {side}Connector")
+            e = self.elements.get((name,))
+            if e is None or e.is_system:
+                raise ConfigError(where, f"the event's {side}Element '{name}' is not a component of the top-level "
+                                         "system")
+            ends.append(self.port(((name,), conn)))
+        return Connection(ends[0], ends[1], where)
+
+    def event_variable(self, el) -> str:
+        name = el.get("variable") or ""
+        comp, _, var = name.partition(".")
+        if not var or (comp,) not in self.elements:
+            raise ConfigError(self.where(el), f"cosot:Set variable '{name}' must be component.variable of a "
+                                              "component of the top-level system")
+        return name
+
+    def event_value(self, el) -> float | list[float]:
+        text = el.get("value") or ""
+        try:
+            values = [float(v) for v in text.split()]
+        except ValueError:
+            values = []
+        if not values or not all(math.isfinite(v) for v in values):
+            raise ConfigError(self.where(el), f"cosot:Set value '{text}' must be finite numbers")
+        return values[0] if len(values) == 1 else values
 
     # ------------------------------------------------------------------ settings
 

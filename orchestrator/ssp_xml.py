@@ -35,6 +35,7 @@ SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 SSM = "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"
 SSB = "http://ssp-standard.org/SSP1/SystemStructureSignalDictionary"
 OMS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"  # libcosim's (com.opensimulationplatform)
 COSOT = "urn:cosot:ssp-annotations:1"
 NSMAP = {"ssd": SSD, "ssc": SSC, "ssv": SSV}
 

@@ -1,24 +1,42 @@
-"""SSP in and out: cosot's export run by FMPy, hand-written OMSimulator/FMPy/SSP 2.0 files read, bad files refused.
+"""SSP in and out: cosot's export run by cosot, FMPy and libcosim; hand-written OMSimulator/FMPy/SSP 2.0 files
+read; bad files refused.
 
-Two small FMI 2.0 FMUs are built inline: ``lag`` (two first-order lags
+Two small FMUs are built inline (FMI 2.0 and 3.0): ``lag`` (two first-order lags
 x' = (u + r - x) / tau, y = x) and ``gain`` (y = k u, total = k (u1 + u2)).
 The system feeds them into each other element by element; ``lag.u[2]`` is
 driven by its start value only. With x0 = 0 every connected output is 0 at
 t = 0, which is what FMPy's master assumes (see test_fmpy_starts_inputs_at_zero).
+
+Time alignment of the three runners on the same .ssp (h = 2^-6 s, exact in binary and in nanoseconds):
+
+* cosot: row 0 is t0 after initialization (the initial outputs), row k the outputs at t0 + k h;
+* FMPy's ``simulate_ssp``: row k is stamped t0 + k h but holds the outputs after the step from there, at
+  t0 + (k + 1) h, so FMPy row k is cosot row k + 1 (it has no row for t0); it starts every connector at 0.0;
+* libcosim: the last-value observer read after the k-th ``execution.step()`` holds the outputs at t0 + k h
+  (``status().current_time`` in integer nanoseconds): cosot row k, for k >= 1.
+
+FMPy and libcosim both step Jacobi-style (every component from the same communication point, then the
+exchange), so they are compared against cosot's Jacobi run.
 """
 
 from __future__ import annotations
 
+import os
+import re
 import shutil
+import subprocess
+import sys
+import tempfile
 import zipfile
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
+from lxml import etree
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter as FmpyParameter
-from fmpy.ssp.ssd import ParameterSet, read_ssd
+from fmpy.ssp.ssd import ParameterSet, read_ssd, read_ssv
 
 from cosot.fmus.build import build
 from cosot.models.entity import CasadiKernel, Entity, Parameter, Port
@@ -61,9 +79,19 @@ def gain_spec() -> Entity:
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory) -> dict[str, Path]:
+def built(tmp_path_factory):
     root = tmp_path_factory.mktemp("build")
-    return {s.name: build(s, root=root).fmi2 for s in (lag_spec(), gain_spec())}
+    return {s.name: build(s, root=root) for s in (lag_spec(), gain_spec())}
+
+
+@pytest.fixture(scope="module")
+def fmus(built) -> dict[str, Path]:
+    return {name: b.fmi2 for name, b in built.items()}
+
+
+@pytest.fixture(scope="module")
+def fmus3(built) -> dict[str, Path]:
+    return {name: b.fmi3 for name, b in built.items()}
 
 
 @pytest.fixture(autouse=True)
@@ -72,7 +100,7 @@ def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("COSOT_CACHE_DIR", str(tmp_path / "cache"))
 
 
-def write_toml(folder: Path, fmus: dict[str, Path], lag_extra: str = "") -> Path:
+def write_toml(folder: Path, fmus: dict[str, Path], lag_extra: str = "", tail: str = "") -> Path:
     path = folder / "lag_gain.toml"
     path.write_text(f"""
 [system]
@@ -106,7 +134,7 @@ to = "lag.u[1]"
 [[connections]]
 from = "gain.total"
 to = "lag.r"
-""")
+{tail}""")
     return path
 
 
@@ -134,6 +162,58 @@ def same_system(a, b) -> None:
     assert (a.start_time, a.stop_time) == (b.start_time, b.stop_time)
 
 
+# ---------------------------------------------------------------------- the other runners
+
+
+def run_fmpy(ssp: Path, stop_time: float, step: float):
+    """FMPy's SSP runner as a user runs cosot's export: the values from resources/parameters.ssv (FMPy applies
+    only the parameter_set it is given) and the step and stop time (it reads neither from the SSD)."""
+    return simulate_ssp(str(ssp), stop_time=stop_time, step_size=step,
+                        parameter_set=read_ssv(str(ssp), resource="resources/parameters.ssv"))
+
+
+def run_libcosim(ssp: Path, stop_time: float, signals: list[str]):
+    """libcosim's run of an .ssp, its step from the SSD's com.opensimulationplatform annotation: the times
+    [s] and, per signal 'component.variable', the value after each step (see the module docstring)."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_ssp_file(str(ssp))
+    observer = CosimObserver.create_last_value()
+    assert execution.add_observer(observer)
+    slaves = {s.name.decode(): s.index for s in execution.slave_infos()}
+    wanted: dict[str, list[tuple[str, int]]] = {}
+    for signal in signals:
+        comp, variable = signal.split(".", 1)
+        if comp not in wanted:
+            wanted[comp] = []
+            refs = {v.name.decode(): v.reference for v in execution.slave_variables(slaves[comp])}
+        wanted[comp].append((signal, refs[variable]))
+    stop_ns = round(stop_time * 1e9)
+    times: list[int] = []
+    values: dict[str, list[float]] = {signal: [] for signal in signals}
+    while not times or times[-1] < stop_ns:
+        assert execution.step(1)
+        times.append(execution.status().current_time)
+        for comp, items in wanted.items():
+            for (signal, _), v in zip(items, observer.last_real_values(slaves[comp], [r for _, r in items])):
+                values[signal].append(v)
+    return np.array(times) / 1e9, {signal: np.array(v) for signal, v in values.items()}
+
+
+def assert_same(theirs, ours: dict[str, np.ndarray], tolerance: float = 1e-9) -> None:
+    """Every signal of ``ours`` within ``tolerance`` of its own scale (largest magnitude, at least 1)."""
+    assert ours
+    for signal, expected in ours.items():
+        got = np.asarray(theirs[signal])
+        assert got.shape == expected.shape, signal
+        scale = max(1.0, float(np.max(np.abs(expected))))
+        error = float(np.max(np.abs(got - expected))) / scale
+        assert error <= tolerance, f"{signal}: {error:.3g} of its scale {scale:.3g}"
+
+
 @pytest.fixture(scope="module")
 def reference(fmus, tmp_path_factory):
     """The TOML system and its Jacobi run: what every SSP variant below must reproduce."""
@@ -141,50 +221,162 @@ def reference(fmus, tmp_path_factory):
     return read_system(toml), load_system(toml).run(master="jacobi")
 
 
-# ---------------------------------------------------------------------- (a) export, run by FMPy
+# ---------------------------------------------------------------------- (a) export, run by cosot, FMPy, libcosim
 
 
-def test_fmpy_runs_the_export_like_cosot_jacobi(reference, tmp_path):
+def test_three_runners_agree_on_the_export(reference, tmp_path):
     system, ref = reference
     ssp = write_ssp(system, tmp_path / "lag_gain.ssp")
     back = read_ssp(ssp)
     same_system(back, system)
     assert (back.step, back.master, back.record.signals) == (H, "jacobi", ["*"])
+    # FMPy's parameter set holds the SSD's bindings, named component.variable
+    fmpy_set = read_ssv(str(ssp), resource="resources/parameters.ssv")
+    assert [(p.name, float(p.value)) for p in fmpy_set.parameters] == \
+        [(p.name, float(p.value)) for p in bound_parameters(ssp).parameters] == \
+        [("lag.tau", 0.25), ("lag.u[2]", 1.0), ("gain.k", 0.3)]
 
     ours = load_system(ssp).run(master="jacobi")
-    theirs = simulate_ssp(str(ssp), stop_time=STOP, step_size=H, parameter_set=bound_parameters(ssp))
-    # FMPy's row k is stamped t_k but holds the outputs after the step from t_k, i.e. at t_{k+1};
-    # cosot's row 0 is t0 itself (after initialization), so FMPy row k is cosot row k + 1
+    for name in OUTPUTS:
+        np.testing.assert_array_equal(ours.traces[name], ref.traces[name])
+    assert abs(ours.traces["lag.y[2]"][-1]) > 0.5  # the system moved
+    theirs = run_fmpy(ssp, STOP, H)
     assert len(theirs) == len(ours.time) - 1 == round(STOP / H)
     np.testing.assert_array_equal(theirs["time"] + H, ours.time[1:])
     for name in OUTPUTS:
         assert np.max(np.abs(theirs[name] - ours.traces[name][1:])) <= 1e-12, name
-        np.testing.assert_array_equal(ours.traces[name], ref.traces[name])
-    assert abs(ours.traces["lag.y[2]"][-1]) > 0.5  # the system moved
+    times, lc = run_libcosim(ssp, STOP, list(OUTPUTS))
+    np.testing.assert_array_equal(times, ours.time[1:])
+    for name in OUTPUTS:  # no FMU here reads the time: libcosim's run is bit-identical
+        np.testing.assert_array_equal(lc[name], ours.traces[name][1:], err_msg=name)
 
 
 def test_fmpy_starts_inputs_at_zero(fmus, tmp_path):
-    """FMPy sets every input connector to 0.0 before the first step, cosot to the initial outputs."""
+    """FMPy sets every input connector to 0.0 before the first step; cosot and libcosim give the inputs the
+    initial outputs during initialization."""
     system = read_system(write_toml(tmp_path, fmus, lag_extra=", x0 = [0.5, 0.0]"))
     ssp = write_ssp(system, tmp_path / "x0.ssp")
     ours = load_system(ssp).run(master="jacobi")
-    theirs = simulate_ssp(str(ssp), stop_time=STOP, step_size=H, parameter_set=bound_parameters(ssp))
+    theirs = run_fmpy(ssp, STOP, H)
     assert ours.traces["gain.total"][1] == pytest.approx(0.3 * 0.5)  # gain saw lag.y(0) = (0.5, 0)
     assert theirs["gain.total"][0] == 0.0  # gain saw the connectors' initial 0.0
     assert theirs["lag.y[1]"][0] != ours.traces["lag.y[1]"][1]
+    _, lc = run_libcosim(ssp, STOP, list(OUTPUTS))
+    for name in OUTPUTS:
+        np.testing.assert_array_equal(lc[name], ours.traces[name][1:], err_msg=name)
 
 
-def test_export_refuses_fmi3_and_events(fmus, tmp_path):
-    fmi3 = Path(str(fmus["gain"]).replace("/fmi2/", "/fmi3/"))
-    text = write_toml(tmp_path, fmus).read_text().replace(str(fmus["gain"]), str(fmi3))
-    (tmp_path / "three.toml").write_text(text)
-    with pytest.raises(ConfigError, match="FMI 3.0 FMU; SSP export writes FMI 2.0"):
-        write_ssp(read_system(tmp_path / "three.toml"), tmp_path / "three.ssp")
-    (tmp_path / "ev.toml").write_text(write_toml(tmp_path, fmus).read_text() +
-                                      '\n[[events]]\nwhen = "lag.y[1] > 0.5"\nset = { "gain.k" = 0.1 }\n')
-    with pytest.raises(ConfigError, match="events cannot be written"):
-        write_ssp(read_system(tmp_path / "ev.toml"), tmp_path / "ev.ssp")
-    assert not (tmp_path / "three.ssp").exists() and not (tmp_path / "ev.ssp").exists()
+def test_unconnected_inputs_have_no_connector(reference, tmp_path):
+    """lag.u[2] is set by its binding only. FMPy would set an input connector at every step, to 0.0 when
+    nothing drives it: with one (hand-added here), FMPy loses the bound 1.0 and the lags never rise."""
+    system, _ = reference
+    ssp = write_ssp(system, tmp_path / "lag_gain.ssp")
+    ssd = _member(ssp, "SystemStructure.ssd").decode()
+    lag = etree.fromstring(ssd.encode()).find(f"{{{SSD_NS}}}System/{{{SSD_NS}}}Elements/*[@name='lag']")
+    assert [c.get("name") for c in lag.iter(f"{{{SSD_NS}}}Connector")] == ["y[1]", "y[2]", "u[1]", "r"]
+    assert [p.get("name") for p in lag.iter(f"{{{SSV_NS}}}Parameter")] == ["tau", "u[2]"]
+    added = ssd.replace('<ssd:Connector name="r" kind="input">',
+                        '<ssd:Connector name="u[2]" kind="input"><ssc:Real/></ssd:Connector>'
+                        '<ssd:Connector name="r" kind="input">', 1)
+    edited = _repack(ssp, tmp_path / "with_connector.ssp", added)
+    assert run_fmpy(ssp, STOP, H)["lag.y[2]"][-1] > 0.5
+    assert abs(run_fmpy(edited, STOP, H)["lag.y[2]"][-1]) < 1e-12
+
+
+SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+
+
+def _member(path: Path, name: str) -> bytes:
+    with zipfile.ZipFile(path) as z:
+        return z.read(name)
+
+
+def _repack(ssp: Path, out: Path, ssd: str) -> Path:
+    with zipfile.ZipFile(ssp) as z, zipfile.ZipFile(out, "w") as w:
+        for info in z.infolist():
+            w.writestr(info, ssd if info.filename == "SystemStructure.ssd" else z.read(info))
+    return out
+
+
+EVENTS = """
+[[events]]
+name = "switch"
+when = "lag.y[2] > 0.2"
+unplug = ["gain.total -> lag.r"]
+plug = [{ from = "gain.y[2]", to = "lag.r" }]
+set = { "gain.k" = 0.1, "lag.u[2]" = 0.5 }
+
+[[events]]
+name = "late"
+when = "time >= 0.75"
+once = false
+set = { "lag.x0" = [1, 2], "lag.tau" = 0.5 }
+"""
+
+
+def test_fmi3_components_and_events_round_trip(fmus3, tmp_path):
+    """FMI 3.0 components (arrays: connectors y[1], y[2]) and events export; cosot runs the .ssp like the TOML."""
+    toml = write_toml(tmp_path, fmus3, tail=EVENTS)
+    system = read_system(toml)
+    ssp = write_ssp(system, tmp_path / "events.ssp")
+    back = read_ssp(ssp)
+    same_system(back, system)
+    assert [(e.name, e.when, e.once, e.set) for e in back.events] == [
+        ("switch", "lag.y[2] > 0.2", True, {"gain.k": 0.1, "lag.u[2]": 0.5}),
+        ("late", "time >= 0.75", False, {"lag.x0": [1.0, 2.0], "lag.tau": 0.5})]
+    assert [str(c) for c in back.events[0].unplug] == ["gain.total -> lag.r"]
+    assert [str(c) for c in back.events[0].plug] == ["gain.y[2] -> lag.r"]
+    line = next(i for i, text in enumerate(_member(ssp, "SystemStructure.ssd").decode().splitlines(), 1)
+                if 'name="switch"' in text)
+    assert str(back.events[0].origin) == f"{ssp}!/SystemStructure.ssd:{line}"
+    read_ssd(str(ssp))  # FMPy's schema validation accepts cosot's annotation
+
+    ours, ref = load_system(ssp).run(), load_system(toml).run()
+    assert ours.summary["events"] == ref.summary["events"]
+    assert len(ref.summary["events"]["switch"]) == 1 and ref.summary["events"]["late"]
+    for name in ref.traces:
+        np.testing.assert_array_equal(ours.traces[name], ref.traces[name], err_msg=name)
+    quiet = load_system(ssp)
+    quiet.system.events = []
+    assert np.max(np.abs(quiet.run().traces["lag.y[1]"] - ours.traces["lag.y[1]"])) > 0.01
+
+
+def test_export_is_reproducible_and_checked(reference, fmus, tmp_path):
+    system, _ = reference
+    a, b = write_ssp(system, tmp_path / "a.ssp"), write_ssp(system, tmp_path / "b.ssp")
+    assert a.read_bytes() == b.read_bytes()
+    bad = read_system(write_toml(tmp_path, fmus, tail='\n[[events]]\nwhen = "time > 0.5"\nset = { "gain.nope" = 1 }\n'))
+    with pytest.raises(ConfigError, match=r"lag_gain\.toml:\d+: set: 'gain' has no input or parameter 'nope'"):
+        write_ssp(bad, tmp_path / "bad.ssp")
+    system = read_system(write_toml(tmp_path, fmus))
+    system.components[0].commands = ":tau 0.5"
+    with pytest.raises(ConfigError, match="component 'lag': no command parser for model 'lag'"):
+        write_ssp(system, tmp_path / "bad.ssp")
+    assert not (tmp_path / "bad.ssp").exists()
+
+
+def test_libcosim_needs_the_osp_annotation_as_written(reference, tmp_path):
+    """libcosim 0.0.6 reads the step from com.opensimulationplatform in the DefaultExperiment: without it
+    (cosot's export before) it crashes; with xmlns:osp declared on osp:Algorithm (where a hand edit puts it)
+    its property-tree parser sees the declaration as a child element and refuses it."""
+    from libcosimpy._internal import get_last_error_message
+
+    system, _ = reference
+    ssp = write_ssp(system, tmp_path / "lag_gain.ssp")
+    ssd = _member(ssp, "SystemStructure.ssd").decode()
+    annotation = re.search(r"\s*<ssd:Annotations>\s*<ssc:Annotation type=\"com.opensimulationplatform\">.*?"
+                           r"</ssd:Annotations>", ssd, re.S)
+    bare = _repack(ssp, tmp_path / "bare.ssp", ssd.replace(annotation.group(0), ""))
+    code = "import sys; from libcosimpy.CosimExecution import CosimExecution as E; E.from_ssp_file(sys.argv[1])"
+    env = {**os.environ, "TMPDIR": str(tmp_path)}  # where the crashed libcosim leaves its extraction
+    proc = subprocess.run([sys.executable, "-c", code, str(bare)], capture_output=True, env=env)
+    assert proc.returncode == -11  # SIGSEGV: no algorithm to build the execution with
+    local = ssd.replace(' xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"', "", 1).replace(
+        "<osp:Algorithm>", '<osp:Algorithm xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations">')
+    with pytest.raises(AssertionError, match="Unable to create execution"):
+        run_libcosim(_repack(ssp, tmp_path / "local.ssp", local), STOP, ["gain.total"])
+    assert get_last_error_message() == "Unknown algorithm: <xmlattr>"
 
 
 # ---------------------------------------------------------------------- (b) hand-written SSDs
