@@ -266,6 +266,32 @@ def test_fmpy_starts_inputs_at_zero(fmus, tmp_path):
         np.testing.assert_array_equal(lc[name], ours.traces[name][1:], err_msg=name)
 
 
+def test_multi_rate_in_libcosim_and_fmpy(fmus, tmp_path):
+    """A component step (gain at 2 h) goes to libcosim as its StepSizeHint, which it honours, but libcosim makes a
+    slow component's outputs visible at the end of its step, where cosot gives them from the macro step that
+    takes it (README, "Multi-rate"): gain's first result is cosot's at t = 3 h, libcosim's at 4 h."""
+    toml = write_toml(tmp_path, fmus)
+    toml.write_text(toml.read_text().replace('name = "gain"\n', f'name = "gain"\nstep = {2 * H}\n'))
+    ssp = write_ssp(read_system(toml), tmp_path / "multi.ssp")
+    assert read_ssp(ssp).components[1].step == 2 * H
+    ssd = _member(ssp, "SystemStructure.ssd").decode()
+    assert f'<osp:StepSizeHint value="{2 * H!r}"/>' in ssd
+    ours = load_system(ssp).run(master="jacobi")
+    _, lc = run_libcosim(ssp, STOP, list(OUTPUTS))
+    first = ours.traces["gain.y[1]"][3]
+    assert first != 0.0
+    np.testing.assert_array_equal(ours.traces["gain.y[1]"][1:6], [0.0, 0.0, first, first, ours.traces["gain.y[1]"][5]])
+    np.testing.assert_array_equal(lc["gain.y[1]"][:4], [0.0, 0.0, 0.0, first])
+    assert lc["gain.y[1]"][4] == first  # held over libcosim's next macro step too: its step is 2 h
+    assert np.max(np.abs(lc["lag.y[2]"] - ours.traces["lag.y[2]"][1:])) > 0.01
+    # FMPy reads no step from the SSD: it steps gain every step_size, as if it had no step of its own
+    (tmp_path / "one").mkdir()
+    single = write_ssp(read_system(write_toml(tmp_path / "one", fmus)), tmp_path / "one.ssp")
+    multi, one = run_fmpy(ssp, STOP, H), run_fmpy(single, STOP, H)
+    for name in OUTPUTS:
+        np.testing.assert_array_equal(multi[name], one[name])
+
+
 def test_unconnected_inputs_have_no_connector(reference, tmp_path):
     """lag.u[2] is set by its binding only. FMPy would set an input connector at every step, to 0.0 when
     nothing drives it: with one (hand-added here), FMPy loses the bound 1.0 and the lags never rise."""
