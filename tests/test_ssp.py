@@ -368,6 +368,27 @@ def test_fmi3_components_and_events_round_trip(fmus3, tmp_path):
     assert np.max(np.abs(quiet.run().traces["lag.y[1]"] - ours.traces["lag.y[1]"])) > 0.01
 
 
+@pytest.mark.parametrize("edit, expected", [
+    (('once="true"', 'once="maybe"'), "cosot:Event once='maybe' must be 'true' or 'false'"),
+    ((' when="lag.y[2] &gt; 0.2"', ""), "a cosot:Event without a 'when' condition"),
+    (('value="0.1"', 'value="fast"'), "cosot:Set value 'fast' must be finite numbers"),
+    (('variable="gain.k"', 'variable="k"'), "cosot:Set variable 'k' must be component.variable"),
+    (('<cosot:Unplug startElement="gain"', '<cosot:Unplug startElement="nope"'),
+     "the event's startElement 'nope' is not a component of the top-level system"),
+    (('<cosot:Set variable="gain.k"', '<cosot:Fire variable="gain.k"'), "cosot:Fire in a cosot:Event"),
+])
+def test_bad_events_are_one_line_errors(edit, expected, fmus3, tmp_path):
+    ssp = write_ssp(read_system(write_toml(tmp_path, fmus3, tail=EVENTS)), tmp_path / "events.ssp")
+    ssd = _member(ssp, "SystemStructure.ssd").decode()
+    assert edit[0] in ssd
+    bad = _repack(ssp, tmp_path / "bad.ssp", ssd.replace(edit[0], edit[1], 1))
+    line = next(i for i, text in enumerate(ssd.splitlines(), 1) if edit[0] in text)
+    with pytest.raises(ConfigError) as err:
+        read_ssp(bad)
+    assert str(err.value).startswith(f"{bad}!/SystemStructure.ssd:") and expected in str(err.value)
+    assert str(err.value).split(":")[1] == str(line)  # the line of the element at fault
+
+
 def test_export_is_reproducible_and_checked(reference, fmus, tmp_path):
     system, _ = reference
     a, b = write_ssp(system, tmp_path / "a.ssp"), write_ssp(system, tmp_path / "b.ssp")
