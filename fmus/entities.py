@@ -33,6 +33,8 @@ class Registered:
 REGISTRY: dict[str, Registered] = {
     "admittance": Registered("cosot.models.modelica.entities:admittance"),
     "coupling": Registered("cosot.models.modelica.entities:coupling"),
+    "grip": Registered("cosot.models.interaction.frames:grip_entity"),
+    "hand_reference": Registered("cosot.models.interaction.frames:hand_reference_entity"),
     "footsteps": Registered("cosot.models.walking.footsteps:footstep_decider_entity"),
     "human": Registered("cosot.models.modelica.entities:human"),
     "pg": Registered("cosot.models.walking.pg:pattern_generator_entity", "cosot.models.walking.parsecmd:pg_commands"),
