@@ -19,8 +19,9 @@ def decide():
     f = fs.build_functions()
     p = fs.footsteps_parameter_vector()
 
-    def call(hand, left, right, phase, begin, params=p):
-        u = np.concatenate([hand, left, right, [phase], [begin]])
+    def call(hand, left, right, phase, begin, params=p, plan=None):
+        plan_left, plan_right = plan if plan is not None else (left, right)
+        u = np.concatenate([hand, left, right, plan_left, plan_right, [phase], [begin]])
         y = np.asarray(f.output(0.0, np.zeros(0), u, params)).ravel()
         return y[:3], y[3]
     return call
@@ -147,3 +148,35 @@ def test_parameter_checks():
     check_polygon(DEFAULT_POLYGON_RIGHT)
     e = fs.footstep_decider_entity()
     assert e.nx == 0 and e.kernel.output.name() == "footsteps_output"
+
+
+def test_anchored_to_the_plan_the_landing_is_where_the_measured_foot_says(decide):
+    """anchor_to_plan: the landing decided from the measured support foot, given relative to the planned one,
+    lands at the same world footprint; and with the plan where the robot is, it is the plain decision."""
+    from cosot.models.walking.pose import compose, quaternion_yaw, relative
+
+    rng = np.random.default_rng(12)
+    p0 = fs.footsteps_parameter_vector()
+    p1 = fs.footsteps_parameter_vector(anchor_to_plan=1.0)
+
+    def fp(pose):
+        return [pose[0], pose[1], quaternion_yaw(pose[3:7])]
+
+    for _ in range(30):
+        th, dth = rng.uniform(-1, 1), rng.uniform(-0.05, 0.05)
+        lf = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), 0, np.cos(th / 2), 0, 0, np.sin(th / 2)])
+        rf = np.concatenate([lf[:3] + [0.02, -0.17, 0], lf[3:]])
+        # the plan: the feet 3 cm and a few hundredths of a radian from where the robot really is
+        slip = np.array([rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), 0,
+                         np.cos((th + dth) / 2), 0, 0, np.sin((th + dth) / 2)])
+        plan = (np.r_[lf[:3] + slip[:3], slip[3:]], np.r_[rf[:3] + slip[:3], slip[3:]])
+        q = rng.normal(size=4)
+        hand = np.concatenate([lf[:3] + rng.uniform(-0.3, 0.3, 3), q / np.linalg.norm(q)])
+        for phase, support, planned in ((1.0, lf, plan[0]), (2.0, rf, plan[1])):
+            plain, _ = decide(hand, lf, rf, phase, 1.0, p0)
+            anchored, _ = decide(hand, lf, rf, phase, 1.0, p1, plan=plan)
+            world = compose(fp(support), plain)
+            np.testing.assert_allclose(compose(fp(planned), anchored), world, atol=1e-9)
+            np.testing.assert_allclose(anchored, relative(fp(planned), world), atol=1e-9)
+            same, _ = decide(hand, lf, rf, phase, 1.0, p1)          # the plan where the robot is
+            np.testing.assert_allclose(same, plain, atol=1e-12)

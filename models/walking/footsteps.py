@@ -12,6 +12,18 @@ swing foot (parameters, one per foot). The result is projected on the ground,
 (x, y, yaw), and clipped into the SafeArea (:mod:`safe_area`). With the hand at
 rest this is the step on the spot.
 
+**No accumulated drift.** The pattern generator places a footprint relative to
+the support foot of its own plan; the real support foot is where the robot's
+last landing and slips put it. With ``anchor_to_plan`` = 1 the landing decided
+from the measured support foot S_m is given relative to the planned one S_p
+(``left_foot_plan`` / ``right_foot_plan``, the generator's references):
+
+    Nfp^Sp = Sp^-1 Sm Nfp^Sm     (footprints on the ground: x, y, yaw)
+
+so every landing is anchored to where the robot really is, and a plan's error
+no longer adds up step after step. The SafeArea clips Nfp^Sm, the step the robot
+really takes.
+
 The entity has no state; its output depends directly on its inputs. The footprint
 is computed at every call (a left-support decision in double support) and
 ``step_request`` is 1 only on the decision tick.
@@ -27,13 +39,17 @@ import numpy as np
 
 from ..entity import FOOTPRINT, POSE, CasadiKernel, Entity, Layout, parameter, port
 from ..robot import talos
-from .pose import frame_inverse, frame_mul, frame_to_footprint, quaternion_matrix
+from .pose import compose, frame_inverse, frame_mul, frame_to_footprint, quaternion_matrix, quaternion_yaw, relative
 from .safe_area import DEFAULT_POLYGON_RIGHT, DEFAULT_THETA_RIGHT, NVERT, check_polygon, clip
 
 INPUTS = (
     port("hand_pose", 7, "", "hand pose in the world: position [m], unit quaternion (w, x, y, z)", (0, 0, 0, 1, 0, 0, 0), elements=POSE),
     port("left_foot", 7, "", "left sole pose in the world", (0, 0, 0, 1, 0, 0, 0), elements=POSE),
     port("right_foot", 7, "", "right sole pose in the world", (0, 0, 0, 1, 0, 0, 0), elements=POSE),
+    port("left_foot_plan", 7, "", "left sole pose of the pattern generator's plan (its left_foot_ref), for "
+         "anchor_to_plan", (0, 0, 0, 1, 0, 0, 0), elements=POSE),
+    port("right_foot_plan", 7, "", "right sole pose of the plan (right_foot_ref), for anchor_to_plan",
+         (0, 0, 0, 1, 0, 0, 0), elements=POSE),
     port("support_phase", 1, "1", "0 double support, 1 left foot support, 2 right foot support"),
     port("step_begin", 1, "1", "1 on the tick a step begins (the pattern generator's step_begin)"),
 )
@@ -51,6 +67,9 @@ PARAMETERS = (
               np.ravel(DEFAULT_POLYGON_RIGHT), -2.0, 2.0),
     parameter("theta_limits", 2, "rad", "min and max relative yaw of the right foot; mirrored for the left foot",
               DEFAULT_THETA_RIGHT, -3.2, 3.2),
+    parameter("anchor_to_plan", 1, "1", "1: the footprint is given relative to the planned support foot "
+              "(left/right_foot_plan), from the measured one (no accumulated drift); 0: relative to the measured "
+              "support foot", 0.0, 0.0, 1.0),
 )
 U = Layout([(p.name, p.size, p.description) for p in INPUTS])
 PARAM = Layout([(p.name, p.size, p.description) for p in PARAMETERS])
@@ -81,8 +100,17 @@ def _decide(t, x, u, p):
     mirror = ca.if_else(right_support, -1, 1)
     verts = [(P["safe_area"][2 * i], P["safe_area"][2 * i + 1]) for i in range(NVERT)]
     cx, cy, cth = clip((fx, mirror * fy), mirror * fth, verts, P["theta_limits"][0], P["theta_limits"][1])
+    step = [cx, mirror * cy, mirror * cth]
+    plan = [ca.if_else(right_support, Uv["right_foot_plan"][k], Uv["left_foot_plan"][k]) for k in range(7)]
+    anchored = relative(_footprint(plan), compose(_footprint(sp), step))
+    step = [ca.if_else(P["anchor_to_plan"][0] > 0.5, anchored[k], step[k]) for k in range(3)]
     request = ca.logic_and(Uv["step_begin"][0] > 0.5, phase > 0.5)
-    return ca.vertcat(cx, mirror * cy, mirror * cth, ca.if_else(request, 1, 0))
+    return ca.vertcat(*step, ca.if_else(request, 1, 0))
+
+
+def _footprint(pose):
+    """A pose's footprint on the ground: (x, y, yaw)."""
+    return [pose[0], pose[1], quaternion_yaw([pose[3 + k] for k in range(4)])]
 
 
 @dataclass(frozen=True)
