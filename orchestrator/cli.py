@@ -142,10 +142,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"  walking: {steps}, fell: {walking['fell']}, ZMP RMS error "
               f"x {1e3 * walking['zmp_rms_x']:.1f} mm, y {1e3 * walking['zmp_rms_y']:.1f} mm, worst footprint "
               f"{1e3 * walking['worst_footprint_error']:.1f} mm / {walking['worst_footprint_yaw_error']:.3f} rad")
+        for m in walking.get("modifications", [])[:8]:
+            print(f"  footprint modification at t = {m['time']:.3f} s: {m['status']}, time shift "
+                  f"{m['time_shift']:+.3f} s")
+        if len(walking.get("modifications", [])) > 8:
+            print(f"  ... {len(walking['modifications']) - 8} more footprint modifications (summary.json)")
         if walking.get("zmp_margin_min") is not None:
             margin = 1e3 * walking["zmp_margin_min"]
             print(f"  ZMP margin in the support polygon: at least {margin:+.2f} mm "
                   f"({'inside' if margin > 0 else 'on an edge or outside'}; over {walking['zmp_margin_window']})")
+    led = result.summary.get("led_walk")
+    if led is not None:
+        print(f"  led walk ({led['led_hand']} hand): wrist force peak {led['wrist_force_peak']:.1f} N, RMS "
+              f"{led['wrist_force_rms']:.1f} N; hand error RMS {1e3 * led['hand_error_rms']:.1f} mm; the base ends "
+              f"{led['base_offset_error']:.3f} m / {led['base_yaw_offset_error']:.3f} rad from its offset to the "
+              f"hand; steps decided {led.get('steps_decided', 0)} (accepted {led.get('steps_accepted', 0)}, "
+              f"refused {led.get('steps_refused', 0)}, on the spot {led.get('steps_on_the_spot', 0)})")
     print(f"run folder: {out}")
     process, paths = getattr(result, "reports", (None, []))
     if process is not None:

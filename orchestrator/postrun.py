@@ -43,6 +43,11 @@ def finish_run_folder(folder: Path, result, plan=None, *, rerun: bool = True,
     walking = walking_figures(result.time, result.traces) if len(result.time) else None
     if walking is not None:
         summary["walking"] = walking
+    from ..reports.led_walk import led_walk_figures
+
+    led = led_walk_figures(result.time, result.traces) if len(result.time) else None
+    if led is not None:  # a walk led by the hand (paper 001 VI-B): reports/led_walk.py
+        summary["led_walk"] = led
     rid = summary.setdefault("recording_id", recording_id(summary.get("system", "cosot")))
     write_summary(folder, summary)
     if plan is not None:

@@ -218,4 +218,23 @@ def walking_figures(time: np.ndarray, traces: dict[str, np.ndarray], settle: flo
             worst_yaw = max(worst_yaw, float(np.max(np.abs(dyaw))))
     out["worst_footprint_error"] = worst_pos
     out["worst_footprint_yaw_error"] = worst_yaw
+    out["modifications"] = modifications(time, traces, pg)
     return out
+
+
+MODIFICATION_STATUS = {1: "accepted", -1: "refused: less than half the single support left",
+                       -2: "refused: not in the first single support of the window"}
+"""The pattern generator's ``modification_status`` (models/walking/pg/modification.py)."""
+
+
+def modifications(time: np.ndarray, traces: dict[str, np.ndarray], pg: str) -> list[dict]:
+    """The pattern generator's on-line modifications (paper 001 III-B) as its outputs report them: one
+    ``{"time", "status", "time_shift"}`` per change of its ``modification_status`` or ``time_shift`` (a new
+    answer; the time shift [s] is the one applied to the single support), [] without those outputs."""
+    if f"{pg}.modification_status" not in traces or f"{pg}.time_shift" not in traces:
+        return []
+    status = np.asarray(traces[f"{pg}.modification_status"], float)
+    shift = np.asarray(traces[f"{pg}.time_shift"], float)
+    changed = np.flatnonzero((status[1:] != status[:-1]) | ((shift[1:] != shift[:-1]) & (shift[1:] != 0.0))) + 1
+    return [{"time": float(time[i]), "status": MODIFICATION_STATUS.get(int(status[i]), str(int(status[i]))),
+             "time_shift": float(shift[i])} for i in changed if status[i] != 0]
