@@ -19,15 +19,18 @@ import weakref
 import zipfile
 import zlib
 from abc import ABC, abstractmethod
-from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_void_p
+from ctypes import (byref, c_bool, c_char_p, c_double, c_float, c_int, c_int8, c_int16, c_int32, c_int64, c_size_t,
+                    c_uint8, c_uint16, c_uint32, c_uint64, c_void_p)
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 
 from .cache import cached_extraction
 from .limits import archive_problem, declares_doctype, file_kind_problem, read_member
+from .values import KINDS, Kind, kind_of, parse_start
 
 _ELEMENT = re.compile(r"^(.*)\[(\d+(?:,\d+)*)\]$")
 REAL_TYPES = ("Real", "Float64", "Float32")
@@ -54,6 +57,9 @@ class Port:
     hi: list[float | None] = field(default_factory=list)
     element_units: list[str] = field(default_factory=list)  # per element ("" none): a wrench's N, then N.m
     element_descriptions: list[str] = field(default_factory=list)  # per element: a joint's name among them
+    kind: Kind = KINDS["Float64"]  # how its values are set, read and carried (values.py)
+    items: dict[str, int] | None = None  # an Enumeration's items, name -> value
+    declared: str = ""  # the name of its declared type (an Enumeration's type)
 
 
 def check_archive(path: Path) -> None:
@@ -118,34 +124,60 @@ def discard(unzipdir: str) -> None:
 
 
 def read_ports(md) -> dict[str, Port]:
+    """Every variable cosot can set, read or carry, by port: its type (values.py's Kind), its start values
+    typed (a Boolean's false, an Integer's 0 and a String's "" are start values; None: no start), its range
+    (the variable's min/max, else its declared type's) and, for an Enumeration, its items."""
     version = int(md.fmiVersion[0])
     ports: dict[str, Port] = {}
     for v in md.modelVariables:
         if v.causality not in ("input", "output", "parameter", "calculatedParameter", "local", "independent"):
             continue
+        kind = kind_of(v.type, version)
+        if kind is None:  # a Clock: nothing cosot sets or reads
+            continue
         m = _ELEMENT.match(v.name) if version == 2 else None
         base = m.group(1) if m else v.name
-        unit = v.unit or (v.declaredType.unit if getattr(v, "declaredType", None) is not None else None) or ""
+        declared = getattr(v, "declaredType", None)
+        unit = v.unit or (declared.unit if declared is not None else None) or ""
         port = ports.get(base)
         if port is None:
-            port = ports[base] = Port(base, v.causality, v.variability, v.type, unit, v.description or "")
+            port = ports[base] = Port(base, v.causality, v.variability, v.type, unit, v.description or "", kind=kind)
+            if v.type == "Enumeration" and declared is not None:
+                port.declared = declared.name or ""
+                port.items = {item.name: int(item.value) for item in declared.items if item.value is not None}
         if version == 3:
             size = math.prod(int(d.start) if d.start is not None else 1 for d in (v.dimensions or ()))
-            starts = _starts(v.start, size)
+            starts = _starts(v.start, size, kind)
         else:
-            size, starts = 1, [_float(v.start)]
+            size, starts = 1, [None if v.start is None else parse_start(v.start, kind)]
         if port.unit != unit:  # FMI 2.0 scalars of one port with other units (a wrench: N, N.m): mixed units
             port.unit = ""
         port.vrs.append(v.valueReference)
         port.start += starts
         port.size += size
-        port.lo += [_float(getattr(v, "min", None))] * size
-        port.hi += [_float(getattr(v, "max", None))] * size
+        lo, hi = (_bound(v, declared, bound, kind) for bound in ("min", "max"))
+        port.lo += [lo] * size
+        port.hi += [hi] * size
         descriptions, units = _elements(v.description or "", unit, size) if version == 3 else \
             ([v.description or ""], [unit])
         port.element_units += units
         port.element_descriptions += descriptions
     return ports
+
+
+def _bound(v, declared, name: str, kind: Kind):
+    """The variable's min or max (else its declared type's), as a float or an integer; None: unbounded."""
+    text = getattr(v, name, None)
+    if text is None and declared is not None:
+        text = getattr(declared, name, None)
+    if text is None or kind.family not in ("float", "int"):
+        return None
+    if kind.family == "int":
+        try:
+            return int(text)
+        except (TypeError, ValueError):
+            return None
+    return _float(text)
 
 
 def _elements(description: str, unit: str, size: int) -> tuple[list[str], list[str]]:
@@ -170,11 +202,14 @@ def _float(value) -> float | None:
         return None
 
 
-def _starts(start, size: int) -> list[float | None]:
+def _starts(start, size: int, kind: Kind = KINDS["Float64"]) -> list:
+    """An FMI 3.0 variable's start values, one per element (numbers and Booleans: a space-separated list; a
+    String's or a Binary's first <Start>, for every element)."""
     if start is None:
         return [None] * size
-    parts = str(start).split()
-    values = [_float(p) for p in parts]
+    if kind.family in ("string", "binary"):
+        return [parse_start(str(start), kind)] * size
+    values = [parse_start(p, kind) for p in str(start).split()]
     return values if len(values) == size else [values[0] if values else None] * size
 
 
@@ -261,17 +296,109 @@ class Slave(ABC):
     def do_step(self, t: float, h: float) -> int:
         return self.step(self.component, t, h, *self.step_tail)
 
-    @abstractmethod
-    def set_elements(self, port: Port, elements: list[int], values: list[float]) -> int:
-        """Set the 0-based ``elements`` of ``port`` to ``values``; the FMI status."""
+    def set_elements(self, port: Port, elements: list[int], values: list) -> int:
+        """Set the 0-based ``elements`` of ``port`` to ``values`` (of the port's kind); the FMI status."""
+        if port.kind.code == 0:
+            return self._set_floats(port, elements, values)
+        vrs, whole = self._elements_to_set(port, elements, values)
+        if vrs is None:
+            return whole  # the status of reading the elements kept
+        return self._set_typed(port.kind, vrs, whole)
 
-    # -- values through FMPy (raising on an error status)
     @abstractmethod
-    def read(self, vrs: list[int], size: int) -> list[float]:
-        """The ``size`` values of the variables ``vrs``."""
+    def _set_floats(self, port: Port, elements: list[int], values: list[float]) -> int: ...
 
     @abstractmethod
-    def write(self, vrs: list[int], values: list[float]) -> None: ...
+    def _elements_to_set(self, port: Port, elements: list[int], values: list) -> tuple:
+        """(value references, values) that set ``elements`` of ``port`` (FMI 3.0: the whole array, the other
+        elements kept), or (None, status) when the elements kept cannot be read."""
+
+    # -- values of any type (values.py's kinds), through the binary
+    _TYPED: dict  # kind name -> (the FMI functions' type suffix, the ctypes type of one value)
+
+    def typed(self, kind: Kind) -> tuple:
+        """(Set, Get) of the binary for values of ``kind`` (SetInteger/GetInteger, SetInt8/GetInt8, ...), plain
+        ctypes prototypes on raw addresses returning the FMI status."""
+        cache = self.__dict__.setdefault("_typed_functions", {})
+        functions = cache.get(kind.name)
+        if functions is None:
+            suffix, _ = self._TYPED[kind.name]
+            prefix = f"fmi{self.version}"
+            argtypes = self._typed_argtypes(kind)
+            functions = cache[kind.name] = (self._bind(f"{prefix}Set{suffix}", argtypes),
+                                            self._bind(f"{prefix}Get{suffix}", argtypes))
+        return functions
+
+    def _typed_argtypes(self, kind: Kind) -> tuple:
+        return self._PROTOTYPES[0][1]
+
+    def ctype(self, kind: Kind):
+        """The ctypes type of one value of ``kind`` in this FMI version's Set/Get calls."""
+        return self._TYPED[kind.name][1]
+
+    def channel_code(self, kind: Kind) -> int:
+        """stepper.c's cs_kind for values of ``kind`` (kind.code; an FMI 2.0 Boolean is an int)."""
+        return kind.code
+
+    def _set_typed(self, kind: Kind, vrs: list[int], values: list) -> int:
+        set_fn, _ = self.typed(kind)
+        vr = (c_uint32 * max(1, len(vrs)))(*vrs)
+        n = len(values)
+        if kind.family == "binary":
+            data = [ctypes.create_string_buffer(bytes(b), max(1, len(b))) for b in values]
+            sizes = (c_size_t * max(1, n))(*(len(b) for b in values))
+            pointers = (c_void_p * max(1, n))(*(ctypes.addressof(d) for d in data))
+            return set_fn(self.component, ctypes.addressof(vr), len(vrs), ctypes.addressof(sizes),
+                          ctypes.addressof(pointers), n)
+        ctype = self.ctype(kind)
+        if kind.family == "string":
+            items = [v.encode("utf-8") for v in values]
+        elif kind.family == "bool":
+            items = [bool(v) for v in values]
+        else:
+            items = list(values)
+        buf = (ctype * max(1, n))(*items)
+        return set_fn(*self.value_args(ctypes.addressof(vr), len(vrs), ctypes.addressof(buf), n))
+
+    def get_typed(self, port: Port) -> tuple[int, list]:
+        """(status, the values of every element of ``port``), typed: floats, ints, bools, str, bytes."""
+        kind = port.kind
+        _, get_fn = self.typed(kind)
+        vrs = port.vrs
+        n = port.size
+        vr = (c_uint32 * max(1, len(vrs)))(*vrs)
+        if kind.family == "binary":
+            sizes = (c_size_t * max(1, n))()
+            pointers = (c_void_p * max(1, n))()
+            status = get_fn(self.component, ctypes.addressof(vr), len(vrs), ctypes.addressof(sizes),
+                            ctypes.addressof(pointers), n)
+            if status > 1:
+                return status, []
+            return status, [ctypes.string_at(pointers[k], sizes[k]) if pointers[k] else b"" for k in range(n)]
+        buf = (self.ctype(kind) * max(1, n))()
+        status = get_fn(*self.value_args(ctypes.addressof(vr), len(vrs), ctypes.addressof(buf), n))
+        if status > 1:
+            return status, []
+        values = list(buf[:n])
+        if kind.family == "string":
+            return status, [(b or b"").decode("utf-8", errors="replace") for b in values]
+        if kind.family == "bool":
+            return status, [bool(b) for b in values]
+        return status, values
+
+    # -- values by port, raising on an error status (cosot check, tests)
+    def read(self, port: Port) -> list:
+        """The values of every element of ``port``; FMPy's FMICallException if the FMU answers Error or Fatal."""
+        status, values = self.get_typed(port)
+        if status > 1:
+            raise FMICallException(f"fmi{self.version}Get{self._TYPED[port.kind.name][0]}", status)
+        return values
+
+    def write(self, port: Port, values: list) -> None:
+        """Set every element of ``port``; FMPy's FMICallException if the FMU answers Error or Fatal."""
+        status = self.set_elements(port, list(range(port.size)), list(values))
+        if status > 1:
+            raise FMICallException(f"fmi{self.version}Set{self._TYPED[port.kind.name][0]}", status)
 
     # -- FMU state
     @abstractmethod
@@ -351,14 +478,17 @@ class Fmi2Slave(Slave):
     def value_args(self, vrs: int, n_vrs: int, values: int, n_values: int) -> tuple:
         return self.component, vrs, n_vrs, values
 
-    def set_elements(self, port: Port, elements: list[int], values: list[float]) -> int:
+    _TYPED = {"Float64": ("Real", c_double), "Int32": ("Integer", c_int32), "Boolean": ("Boolean", c_int32),
+              "String": ("String", c_char_p)}
+
+    def channel_code(self, kind: Kind) -> int:
+        return 11 if kind.family == "bool" else kind.code  # fmi2Boolean is an int
+
+    def _set_floats(self, port: Port, elements: list[int], values: list[float]) -> int:
         return self.set_values(np.array([port.vrs[k] for k in elements], dtype=np.uint32), np.array(values))
 
-    def read(self, vrs: list[int], size: int) -> list[float]:
-        return self.fmu.getReal(vrs)
-
-    def write(self, vrs: list[int], values: list[float]) -> None:
-        self.fmu.setReal(vrs, values)
+    def _elements_to_set(self, port: Port, elements: list[int], values: list) -> tuple:
+        return [port.vrs[k] for k in elements], list(values)
 
     def get_state(self):
         return self.fmu.getFMUstate()
@@ -412,7 +542,18 @@ class Fmi3Slave(Slave):
     def value_args(self, vrs: int, n_vrs: int, values: int, n_values: int) -> tuple:
         return self.component, vrs, n_vrs, values, n_values
 
-    def set_elements(self, port: Port, elements: list[int], values: list[float]) -> int:
+    _TYPED = {"Float64": ("Float64", c_double), "Float32": ("Float32", c_float), "Int8": ("Int8", c_int8),
+              "UInt8": ("UInt8", c_uint8), "Int16": ("Int16", c_int16), "UInt16": ("UInt16", c_uint16),
+              "Int32": ("Int32", c_int32), "UInt32": ("UInt32", c_uint32), "Int64": ("Int64", c_int64),
+              "UInt64": ("UInt64", c_uint64), "Boolean": ("Boolean", c_bool), "String": ("String", c_char_p),
+              "Binary": ("Binary", c_void_p)}
+
+    def _typed_argtypes(self, kind: Kind) -> tuple:
+        if kind.family == "binary":  # (instance, vrs, nvr, valueSizes, values, nValues)
+            return (c_void_p, c_void_p, c_size_t, c_void_p, c_void_p, c_size_t)
+        return self._PROTOTYPES[0][1]
+
+    def _set_floats(self, port: Port, elements: list[int], values: list[float]) -> int:
         """The other elements keep their values: read from the FMU, or before initialization mode (no
         GetFloat64 then) the start values with what was set since."""
         vrs = np.array(port.vrs, dtype=np.uint32)
@@ -432,11 +573,26 @@ class Fmi3Slave(Slave):
             self._unread[port.name] = buf
         return self.set_values(vrs, buf)
 
-    def read(self, vrs: list[int], size: int) -> list[float]:
-        return self.fmu.getFloat64(vrs, nValues=size)
-
-    def write(self, vrs: list[int], values: list[float]) -> None:
-        self.fmu.setFloat64(vrs, values)
+    def _elements_to_set(self, port: Port, elements: list[int], values: list) -> tuple:
+        """An array is set whole: the other elements keep their values (read from the FMU, or before
+        initialization mode the start values with what was set since)."""
+        if len(elements) == port.size:
+            whole = list(values)
+        else:
+            whole = self._unread.get(port.name)
+            if self._readable:
+                status, whole = self.get_typed(port)
+                if status > 1:
+                    return None, status
+            elif whole is None:
+                blank = {"float": 0.0, "int": 0, "bool": False, "string": "", "binary": b""}[port.kind.family]
+                whole = [blank if v is None else v for v in port.start]
+            whole = list(whole)
+            for k, v in zip(elements, values):
+                whole[k] = v
+        if not self._readable:
+            self._unread[port.name] = whole
+        return list(port.vrs), whole
 
     def get_state(self):
         return self.fmu.getFMUState()
