@@ -58,7 +58,7 @@ class Instance:
         self.version = self.slave.version
         self.log = self.slave.log
         self.port_info = read_ports(self.md)
-        self.ports = {p.name: (p.vrs, p.size) for p in self.port_info.values()}
+        self.ports = {p.name: (p.vrs, p.size) for p in self.port_info.values()}  # name -> (value references, size)
         self.slave.instantiate(logging_on)
         self.raw = self.slave.fmu
         self.time = 0.0
@@ -80,12 +80,22 @@ class Instance:
         self.time += h
 
     def get(self, name: str) -> np.ndarray:
-        vrs, size = self.ports[name]
-        return np.array(self.slave.read(vrs, size))
+        """The port's values, of its type (floats, ints, bools; strings and bytes in an object array)."""
+        port = self.port_info[name]
+        values = self.slave.read(port)
+        if port.kind.carried:
+            return np.array(values, dtype=port.kind.dtype)
+        out = np.empty(len(values), dtype=object)
+        out[:] = values
+        return out
 
     def set(self, name: str, value) -> None:
-        vrs, size = self.ports[name]
-        self.slave.write(vrs, np.broadcast_to(np.asarray(value, dtype=float), (size,)).tolist())
+        """Every element of the port to ``value`` (one value, or one per element), of its type."""
+        port = self.port_info[name]
+        values = list(value) if isinstance(value, (list, tuple, np.ndarray)) else [value] * port.size
+        if port.kind.family == "float":
+            values = [float(v) for v in values]
+        self.slave.write(port, values)
 
     def get_state(self):
         return self.slave.get_state()
@@ -158,18 +168,19 @@ def _run_checks(path: Path, unzipdir: str, h: float, steps: int) -> list[Finding
         outs, ins = _outputs_and_inputs(inst)
         for _ in range(steps):
             inst.step(h)
-        ok = all(np.all(np.isfinite(inst.get(o))) for o in outs)
+        floats = [o for o in outs if inst.port_info[o].kind.family == "float"]
+        ok = all(np.all(np.isfinite(inst.get(o))) for o in floats)
         out.append(Finding(f"simulate {steps} steps of {h:g} s", ok, "" if ok else "non-finite outputs"))
 
         state = inst.get_state()
         t0 = inst.time
         inst.step(h), inst.step(h)
-        first = np.concatenate([inst.get(o) for o in outs]) if outs else np.zeros(0)
+        first = _snapshot(inst, outs)
         inst.set_state(state)
         inst.time = t0
         inst.step(h), inst.step(h)
-        second = np.concatenate([inst.get(o) for o in outs]) if outs else np.zeros(0)
-        same = first.tobytes() == second.tobytes()
+        second = _snapshot(inst, outs)
+        same = first == second
         out.append(Finding("get/set FMU state: rerun is bit-identical", same))
 
         data = inst.serialize(state)
@@ -177,12 +188,12 @@ def _run_checks(path: Path, unzipdir: str, h: float, steps: int) -> list[Finding
         inst.set_state(restored)
         inst.time = t0
         inst.step(h), inst.step(h)
-        third = np.concatenate([inst.get(o) for o in outs]) if outs else np.zeros(0)
-        out.append(Finding("serialize/deserialize FMU state: rerun is bit-identical",
-                           first.tobytes() == third.tobytes()))
+        third = _snapshot(inst, outs)
+        out.append(Finding("serialize/deserialize FMU state: rerun is bit-identical", first == third))
         inst.free_state(state)
         inst.free_state(restored)
 
+        ins = [i for i in ins if inst.port_info[i].kind.family == "float"]  # a NaN is a Float's
         if ins:
             name = ins[0]
             try:
@@ -194,7 +205,7 @@ def _run_checks(path: Path, unzipdir: str, h: float, steps: int) -> list[Finding
                                    inst.last_error))
         if outs:
             try:
-                inst.set(outs[0], 0.0)
+                inst.set(outs[0], _blank(inst.port_info[outs[0]]))
                 out.append(Finding("setting an output is an error", False, "the FMU accepted it"))
             except FMICallException:
                 out.append(Finding("setting an output is an error", True))
@@ -212,6 +223,17 @@ def _run_checks(path: Path, unzipdir: str, h: float, steps: int) -> list[Finding
             except Exception as exc:
                 out.append(Finding("free instance", False, str(exc)))
     return out
+
+
+def _snapshot(inst: Instance, outs: list[str]) -> list:
+    """Every output's values, bit for bit (a Float's bytes; any other type's values)."""
+    return [inst.get(o).tobytes() if inst.port_info[o].kind.family == "float" else tuple(inst.get(o).tolist())
+            for o in outs]
+
+
+def _blank(port):
+    """A value of the port's type (what setting an output tries)."""
+    return {"float": 0.0, "int": 0, "bool": False, "string": "", "binary": b""}[port.kind.family]
 
 
 CHECK_TIMEOUT = 120.0

@@ -248,6 +248,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .api import LoadedSystem
     from .fmu import FMUError, load_model
     from .system import Component, ConfigError, Origin, System
+    from .values import format_value
 
     path = Path(args.fmu)
     try:
@@ -280,7 +281,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                {v.name.split("[")[0] for v in md.modelVariables if v.causality == "output"}]
     print(f"{comp.name}: {result.status} at t = {result.time[-1]:.6g} s ({len(result.time)} rows)")
     for name in outputs[:20]:
-        print(f"  {name} = {result[name][-1]:.9g}")
+        last = result[name][-1].item()  # of the output's type: an integer, a Boolean as true/false
+        print(f"  {name} = {last:.9g}" if isinstance(last, float) else f"  {name} = {format_value(last)}")
     if len(outputs) > 20:
         print(f"  ... {len(outputs) - 20} more")
     if args.output_file:
@@ -290,7 +292,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             w = csv.writer(f)
             w.writerow(["time", *outputs])
             for k, t in enumerate(result.time):
-                w.writerow([repr(float(t)), *(repr(float(result[n][k])) for n in outputs)])
+                w.writerow([repr(float(t)), *(_csv_value(result[n][k].item()) for n in outputs)])
         print(f"wrote {args.output_file}")
     if args.plot:
         import matplotlib
@@ -320,8 +322,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _csv_value(value) -> str:
+    """A recorded value in `cosot simulate`'s CSV: a float round-trips (repr), an integer exactly, a Boolean 1/0."""
+    return repr(value) if isinstance(value, float) else str(int(value))
+
+
 def _cmd_info(args: argparse.Namespace) -> int:
     from .fmu import FMUError, load_model, read_ports
+    from .values import format_value
 
     try:
         md, unzipdir, owned = load_model(Path(args.fmu), private=True)  # an FMU looked at, not run: no cache
@@ -346,9 +354,10 @@ def _cmd_info(args: argparse.Namespace) -> int:
         print(f"  {causality}s:")
         for p in group:
             size = f"[{p.size}]" if p.size > 1 else ""
-            start = "" if causality == "output" or p.start[0] is None else f" = {p.start[0]:g}" + \
+            start = "" if causality == "output" or p.start[0] is None else f" = {format_value(p.start[0])}" + \
                 ("..." if p.size > 1 else "")
-            print(f"    {p.name}{size} ({p.unit or '-'}){start}  {p.description}")
+            kind = "" if p.kind.code == 0 else f"{p.type}, "  # a port not of Float64 says its type
+            print(f"    {p.name}{size} ({kind}{p.unit or '-'}){start}  {p.description}")
     return 0
 
 

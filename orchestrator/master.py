@@ -2,7 +2,10 @@
 
 Per macro step and component: one gather of its inputs from the value vector
 V, one SetReal/SetFloat64 call sends them, DoStep, one GetReal/GetFloat64 call
-writes its outputs straight into V. Nothing is allocated in the loop. The loop
+writes its outputs straight into V. Ports of other types (Integer, Boolean,
+Enumeration, Float32, Int8..UInt64) add one Set or Get per kind (a channel,
+plan.py), converted between V's slots and the FMU's type. Nothing is
+allocated in the loop. The loop
 runs in C (native/stepper.c) or in Python, both over the same :class:`FastUnit`
 per component. Events are checked after each macro step.
 """
@@ -25,10 +28,11 @@ from .cache import cache_root
 from .events import compile_condition
 from .fmu import Port
 from .graph import algebraic_loops, format_cycle, gauss_seidel_order
-from .native import CsFailure, CsUnit, Phase, load_stepper
-from .plan import Link, Plan, Setting, Unit, make_setting, recorded, remove_dirs, signal_metadata
+from .native import CsChan, CsFailure, CsUnit, Phase, load_stepper
+from .plan import Channel, Link, Plan, Setting, Unit, make_setting, recorded, remove_dirs, signal_metadata
 from .recorder import Recorder, RecordingError
 from .system import ConfigError, Connection, Event, ParamKey
+from .values import as_floats, store
 
 FMI_STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
@@ -83,18 +87,25 @@ class FastUnit:
     set: Callable[..., int]  # the binary's SetReal/SetFloat64, DoStep, GetReal/GetFloat64
     step: Callable[..., int]
     get: Callable[..., int]
-    in_vrs: np.ndarray
+    in_vrs: np.ndarray  # of the Float64 inputs
     n_in_vrs: int
-    ubuf: np.ndarray  # the input buffer
+    ubuf: np.ndarray  # the input buffer (every kind's slots)
     n_in: int
     gather: np.ndarray  # one index into V per input; plug and unplug rewrite it in place
-    out_vrs: np.ndarray
+    out_vrs: np.ndarray  # of the Float64 outputs
     n_out_vrs: int
     out: np.ndarray  # its outputs: a view of V
     n_out: int
     set_args: tuple
     step_tail: tuple  # the arguments of step after (component, t, h)
     get_args: tuple
+    n_in_f64: int = 0  # the Float64 inputs: the first n_in_f64 slots of ubuf
+    n_out_f64: int = 0  # the Float64 outputs: the first n_out_f64 slots of out
+    chans: object = None  # the C loop's array of CsChan (inputs, then outputs), None without channels
+    n_in_chans: int = 0
+    n_chans: int = 0
+    in_chans: tuple = ()  # the Python loop's: (channel, its Set's arguments) per input channel
+    out_chans: tuple = ()  # (channel, its Get's arguments) per output channel
     copy: tuple | None = None  # (ubuf, first source in V, bytes) when gather is one contiguous run of V
     wall: float = 0.0  # the Python loop's time in set + doStep + get [s]
 
@@ -102,15 +113,22 @@ class FastUnit:
     def of(cls, unit: Unit, macro_step: float, V: np.ndarray) -> "FastUnit":
         slave = unit.slave
         out = V[unit.out_offset: unit.out_offset + unit.n_out]
-        return cls(unit=unit, version=slave.version, rate=unit.rate, h=macro_step * unit.rate,
-                   component=slave.component, set=slave.set, step=slave.step, get=slave.get,
-                   in_vrs=unit.in_vrs, n_in_vrs=len(unit.in_vrs), ubuf=unit.ubuf, n_in=unit.n_in,
-                   gather=unit.gather, out_vrs=unit.out_vrs, n_out_vrs=len(unit.out_vrs), out=out, n_out=unit.n_out,
-                   set_args=slave.value_args(unit.in_vrs.ctypes.data, len(unit.in_vrs), unit.ubuf.ctypes.data,
-                                             unit.n_in),
-                   step_tail=slave.step_tail,
-                   get_args=slave.value_args(unit.out_vrs.ctypes.data, len(unit.out_vrs), out.ctypes.data,
-                                             unit.n_out))
+        chans = [(ch, _channel_args(unit, ch)) for ch in unit.channels]
+        fu = cls(unit=unit, version=slave.version, rate=unit.rate, h=macro_step * unit.rate,
+                 component=slave.component, set=slave.set, step=slave.step, get=slave.get,
+                 in_vrs=unit.in_vrs, n_in_vrs=len(unit.in_vrs), ubuf=unit.ubuf, n_in=unit.n_in,
+                 gather=unit.gather, out_vrs=unit.out_vrs, n_out_vrs=len(unit.out_vrs), out=out, n_out=unit.n_out,
+                 set_args=slave.value_args(unit.in_vrs.ctypes.data, len(unit.in_vrs), unit.ubuf.ctypes.data,
+                                           unit.n_in_f64),
+                 step_tail=slave.step_tail,
+                 get_args=slave.value_args(unit.out_vrs.ctypes.data, len(unit.out_vrs), out.ctypes.data,
+                                           unit.n_out_f64),
+                 n_in_f64=unit.n_in_f64, n_out_f64=unit.n_out_f64,
+                 in_chans=tuple(c for c in chans if not c[0].output), out_chans=tuple(c for c in chans if c[0].output))
+        if chans:
+            fu.n_in_chans, fu.n_chans = len(fu.in_chans), len(chans)
+            fu.chans = (CsChan * len(chans))(*(_cs_chan(ch, unit, V) for ch, _ in chans))
+        return fu
 
     def to_c(self) -> CsUnit:
         """The cs_unit of this component: the fields of the same names, arrays and functions as addresses."""
@@ -121,8 +139,46 @@ class FastUnit:
                 value = value.ctypes.data
             elif name in ("set", "step", "get"):
                 value = ctypes.cast(value, ctypes.c_void_p).value
+            elif name == "chans":
+                value = ctypes.addressof(value) if value is not None else None
             setattr(c, name, value)
         return c
+
+
+def _channel_args(unit: Unit, ch: Channel) -> tuple:
+    """The arguments of a channel's Set or Get (its binary's function) on its own buffer."""
+    return unit.slave.value_args(ch.vrs.ctypes.data, len(ch.vrs), ch.buf.ctypes.data, ch.n)
+
+
+def _cs_chan(ch: Channel, unit: Unit, V: np.ndarray) -> CsChan:
+    """stepper.c's cs_chan of a channel: its slots in the unit's input buffer or in V."""
+    slots = (unit.ubuf if not ch.output else V)[ch.offset:]
+    return CsChan(kind=ch.code, output=int(ch.output), fn=ctypes.cast(ch.fn, ctypes.c_void_p).value,
+                  vrs=ch.vrs.ctypes.data, n_vrs=len(ch.vrs), n=ch.n, slots=slots.ctypes.data, buf=ch.buf.ctypes.data)
+
+
+def _to_fmu(ch: Channel, ubuf: np.ndarray) -> None:
+    """An input channel's slots (in the input buffer) into its buffer, as stepper.c's to_fmu."""
+    src = ubuf[ch.offset: ch.offset + ch.n]
+    if ch.kind.family == "float":
+        np.copyto(ch.buf, src, casting="unsafe")
+    elif ch.kind.family == "bool":
+        np.not_equal(src.view(np.int64), 0, out=ch.buf, casting="unsafe")
+    else:  # an integer's pattern, narrowed to the FMU's width
+        np.copyto(ch.buf, src.view(np.int64), casting="unsafe")
+
+
+def _from_fmu(ch: Channel, V: np.ndarray) -> None:
+    """An output channel's buffer into its slots of V, as stepper.c's from_fmu."""
+    dst = V[ch.offset: ch.offset + ch.n]
+    if ch.kind.family == "float":
+        np.copyto(dst, ch.buf, casting="unsafe")
+    elif ch.kind.family == "bool":
+        np.not_equal(ch.buf, 0, out=dst.view(np.int64), casting="unsafe")
+    elif ch.kind.name == "UInt64":
+        np.copyto(dst.view(np.uint64), ch.buf)
+    else:
+        np.copyto(dst.view(np.int64), ch.buf, casting="unsafe")
 
 
 class _CompiledEvent:
@@ -142,7 +198,9 @@ class Master:
         self.h = system.step
         self.V = np.zeros(plan.n_values)
         for (i, pos), slot in plan.const_offset.items():
-            self.V[slot] = _start_of(plan.units[i], pos)
+            store(self.V, slot, plan.slot_kinds[slot], _start_of(plan.units[i], pos))
+        kinds = plan.slot_kinds
+        self._int_slots = np.array([k.integer for k in kinds], dtype=bool)  # integer patterns, not doubles
         self.order = list(range(len(plan.units))) if self.jacobi else gauss_seidel_order(plan)
         self.loops = algebraic_loops(plan)
         if self.loops and system.algebraic_loops != "iterate":
@@ -151,10 +209,22 @@ class Master:
                               "feedthrough; set algebraic_loops = \"iterate\" in [system] to solve it by fixed-point "
                               "iteration)")
         self.iterate = bool(self.loops)
+        self._condition_reads: set[int] = set()  # integer-like slots an event condition reads
         self.events = [self._compile_event(e) for e in system.events]
+        # what an event condition reads: V, or with integer-like outputs among its terms a copy of V in which
+        # those slots hold their values as doubles (made after each macro step)
+        reads = sorted(self._condition_reads)
+        self._condition_slots = np.array(reads, dtype=np.intp)
+        self._condition_kinds = [kinds[i] for i in reads]
+        self._condition_V = np.zeros(plan.n_values) if reads else None
         n_out = sum(u.n_out for u in plan.units)
-        self._outputs = self.V[:n_out]  # a view: the outputs part of V
-        self._zeros = np.zeros(n_out)
+        # the finite check: one dot product over the Float outputs (V's outputs part, or a gather of them
+        # when some outputs are integer patterns)
+        self._float_outputs = None if not self._int_slots[:n_out].any() else \
+            np.flatnonzero(~self._int_slots[:n_out])
+        n_float = n_out if self._float_outputs is None else len(self._float_outputs)
+        self._outputs = self.V[:n_out] if self._float_outputs is None else np.zeros(n_float)
+        self._zeros = np.zeros(n_float)
         self.plugged: dict[tuple[str, str], Link] = {(str(l.conn.source), str(l.conn.target)): l for l in plan.links}
         self.iterations = 0
         self.log_fmu = False  # instantiate the FMUs with debug logging on
@@ -183,7 +253,10 @@ class Master:
                     element = 1
                 if not 1 <= element <= p.size:
                     raise ConfigError(None, f"'{comp}.{port}[{element}]' is out of range (size {p.size})")
-                return unit.out_position(p) + element - 1
+                slot = unit.out_position(p) + element - 1
+                if p.kind.integer:  # read as its value, not as its pattern
+                    self._condition_reads.add(slot)
+                return slot
         raise ConfigError(None, f"'{comp}' has no output '{port}' (conditions read outputs)")
 
     def _compile_event(self, event: Event) -> _CompiledEvent:
@@ -225,9 +298,10 @@ class Master:
             raise SimulationError(f"{conn.origin}: unplug '{conn}': no such connection is plugged")
         unit_index = link.dst_unit
         unit = self.plan.units[unit_index]
+        bits = self.V.view(np.uint64)  # a slot is copied as bytes (an integer's pattern stays one)
         for pos, src in zip(link.dst_pos, link.src):
             slot = self.plan.const_offset[(unit_index, int(pos))]
-            self.V[slot] = self.V[src]  # the input keeps the last value it received
+            bits[slot] = bits[src]  # the input keeps the last value it received
             unit.gather[pos] = slot
         self._refresh_gather(unit_index)
 
@@ -249,7 +323,7 @@ class Master:
         if port.name in unit.in_offset:  # a pluggable input: its constant slots
             i = self.plan.units.index(unit)
             for k, v in zip(setting.elements, setting.values):
-                self.V[self.plan.const_offset[(i, unit.in_offset[port.name] + k)]] = v
+                store(self.V, self.plan.const_offset[(i, unit.in_offset[port.name] + k)], port.kind, v)
             return
         self._send(unit, port, setting.elements, setting.values)
 
@@ -292,17 +366,29 @@ class Master:
         if unit.n_in == 0:
             return
         np.take(self.V, unit.gather, out=unit.ubuf)
-        status = unit.slave.set_values(unit.in_vrs, unit.ubuf)
-        if status > 1:
-            raise self._failure(unit, t, Phase.SET, status)
+        if unit.n_in_f64:
+            status = unit.slave.set_values(unit.in_vrs, unit.ubuf[: unit.n_in_f64])
+            if status > 1:
+                raise self._failure(unit, t, Phase.SET, status)
+        for ch in unit.channels:
+            if not ch.output:
+                _to_fmu(ch, unit.ubuf)
+                status = ch.fn(*_channel_args(unit, ch))
+                if status > 1:
+                    raise self._failure(unit, t, Phase.SET, status)
 
     def _read_outputs(self, unit: Unit, t: float) -> None:
-        if unit.n_out == 0:
-            return
-        out = self.V[unit.out_offset: unit.out_offset + unit.n_out]
-        status = unit.slave.get_values(unit.out_vrs, out)
-        if status > 1:
-            raise self._failure(unit, t, Phase.GET, status)
+        if unit.n_out_f64:
+            out = self.V[unit.out_offset: unit.out_offset + unit.n_out_f64]
+            status = unit.slave.get_values(unit.out_vrs, out)
+            if status > 1:
+                raise self._failure(unit, t, Phase.GET, status)
+        for ch in unit.channels:
+            if ch.output:
+                status = ch.fn(*_channel_args(unit, ch))
+                if status > 1:
+                    raise self._failure(unit, t, Phase.GET, status)
+                _from_fmu(ch, self.V)
 
     def _failure(self, unit: Unit, t: float, phase: Phase, status: int) -> SimulationError:
         log = unit.slave.last_messages()
@@ -364,16 +450,27 @@ class Master:
                         take(V, fu.gather, out=fu.ubuf)
                     else:
                         memmove(*fu.copy)
-                status = fu.set(*fu.set_args)
-                if status > 1:
-                    raise self._failure(fu.unit, t, Phase.SET, status)
+                if fu.n_in_f64:
+                    status = fu.set(*fu.set_args)
+                    if status > 1:
+                        raise self._failure(fu.unit, t, Phase.SET, status)
+                for ch, args in fu.in_chans:
+                    _to_fmu(ch, fu.ubuf)
+                    status = ch.fn(*args)
+                    if status > 1:
+                        raise self._failure(fu.unit, t, Phase.SET, status)
             status = fu.step(fu.component, t, fu.h, *fu.step_tail)
             if status > 1:
                 raise self._failure(fu.unit, t, Phase.STEP, status)
-            if fu.n_out:
+            if fu.n_out_f64:
                 status = fu.get(*fu.get_args)
                 if status > 1:
                     raise self._failure(fu.unit, t, Phase.GET, status)
+            for ch, args in fu.out_chans:
+                status = ch.fn(*args)
+                if status > 1:
+                    raise self._failure(fu.unit, t, Phase.GET, status)
+                _from_fmu(ch, V)
             fu.wall += clock() - t0
         self._py_unit = -1
 
@@ -386,8 +483,8 @@ class Master:
         for k in range(system.max_iterations):
             (self._native_step if self._cs_units is not None else self._macro_step)(n, t)
             self.iterations += 1
-            change = np.max(np.abs(self.V - previous)) if self.V.size else 0.0
-            if change <= system.tolerance * (1.0 + np.max(np.abs(self.V), initial=0.0)):
+            change = self._change(previous)
+            if change <= system.tolerance * (1.0 + np.max(np.abs(self.V[~self._int_slots]), initial=0.0)):
                 break
             previous[:] = self.V
             for u, s in zip(units, states):
@@ -398,15 +495,38 @@ class Master:
         for u, s in zip(units, states):
             u.slave.free_state(s)
 
+    def _change(self, previous: np.ndarray) -> float:
+        """The largest change of a Float slot since ``previous``; inf when an integer-like one changed."""
+        floats = ~self._int_slots
+        if not self.V.size:
+            return 0.0
+        if self._int_slots.any() and np.any(self.V.view(np.uint64)[self._int_slots] !=
+                                            previous.view(np.uint64)[self._int_slots]):
+            return math.inf
+        return float(np.max(np.abs(self.V[floats] - previous[floats]), initial=0.0))
+
+    def _condition_values(self) -> np.ndarray:
+        """What event conditions read: V, or a copy of it whose integer-like slots they read hold values."""
+        if self._condition_V is None:
+            return self.V
+        C = self._condition_V
+        np.copyto(C, self.V)
+        for slot, kind in zip(self._condition_slots, self._condition_kinds):
+            C[slot] = as_floats(self.V[slot: slot + 1], kind)[0]
+        return C
+
     def _check_finite(self, t: float) -> None:
         # one dot product: NaN or Inf anywhere makes it NaN (0 * inf = nan); only then search
+        if self._float_outputs is not None:
+            self.V.take(self._float_outputs, out=self._outputs)
         if math.isfinite(self._outputs.dot(self._zeros)):
             return
-        outputs = self._outputs
-        k = int(np.argmin(np.isfinite(outputs)))
+        k = int(np.argmin(np.isfinite(self._outputs)))
+        if self._float_outputs is not None:
+            k = int(self._float_outputs[k])
         name = self.plan.signal_names[k]
         unit = self.plan.unit(self.plan.signals[k].component)
-        raise SimulationError(f"signal '{name}' is not finite ({outputs[k]}) at t = {t:.6g} s", unit.name, t,
+        raise SimulationError(f"signal '{name}' is not finite ({self.V[k]}) at t = {t:.6g} s", unit.name, t,
                               unit.slave.last_messages())
 
     def run(self, folder: Path | None, progress: bool = True, timeout_step: float | None = None) -> RunResult:
@@ -471,8 +591,9 @@ class Master:
         bar = _Progress(system.stop_time - system.start_time, enabled=progress)
         try:
             meta = signal_metadata(plan)
-            rec = Recorder(folder, names, indices, system.record.format, metadata=[meta[i] for i in indices]) \
-                if folder else _MemoryRecorder(names, indices)
+            kinds = [plan.slot_kinds[i] for i in indices]
+            rec = Recorder(folder, names, indices, system.record.format, metadata=[meta[i] for i in indices],
+                           kinds=kinds) if folder else _MemoryRecorder(names, indices, kinds)
             self._rec = rec
             every = 1 if system.record.interval is None else max(1, int(round(system.record.interval / self.h)))
             n_steps = int(round((system.stop_time - system.start_time) / self.h))
@@ -489,8 +610,9 @@ class Master:
                 step(n, t)
                 t = system.start_time + (n + 1) * self.h
                 self._check_finite(t)
+                C = self._condition_values() if self.events else self.V
                 for ev in self.events:
-                    now = ev.condition(self.V, t)
+                    now = ev.condition(C, t)
                     if now and not ev.previous and not (ev.event.once and ev.fired):
                         self._fire(ev, t)
                     ev.previous = now
@@ -624,8 +746,8 @@ class Master:
 class _MemoryRecorder(Recorder):
     """Same rows, no files (load_system(...).run(out=None))."""
 
-    def __init__(self, names, indices):
-        self.names, self.indices = names, indices
+    def __init__(self, names, indices, kinds=None):
+        self.names, self.indices, self.kinds = names, indices, kinds
         self.block = np.empty((4096, 1 + len(names)))
         self.rows, self.blocks = 0, []
 
@@ -670,10 +792,11 @@ class _Progress:
             self._bar.close()
 
 
-def _start_of(unit: Unit, pos: int) -> float:
+def _start_of(unit: Unit, pos: int):
+    """The start value of the input element at ``pos`` of the unit's input buffer (0 when it has none)."""
     for p in unit.in_ports:
         off = unit.in_offset[p.name]
         if off <= pos < off + p.size:
             start = p.start[pos - off]
-            return 0.0 if start is None else float(start)
-    return 0.0
+            return 0 if start is None else start
+    return 0

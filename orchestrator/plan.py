@@ -7,6 +7,13 @@ per element of each connected input port. A component's input buffer is
 one that is not (never plugged, or unplugged by an event) reads its constant
 slot, which holds its start value, the last value it received, or a value an
 event set.
+
+Ports of every FMI type travel through V (values.py): a Float64 or Float32 value
+as a double, an integer, Boolean or Enumeration value as its 64-bit integer
+pattern. Per component the Float64 inputs and outputs come first (one batched
+SetReal/GetReal, SetFloat64/GetFloat64: the fast path), then one
+:class:`Channel` per other kind (SetInteger, SetInt8, ...), converting between
+the slots and the FMU's own type.
 """
 
 from __future__ import annotations
@@ -19,8 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .fmu import REAL_TYPES, FMUError, Port, Slave, discard, load_model, open_slave, read_ports
+from .fmu import FMUError, Port, Slave, discard, load_model, open_slave, read_ports
 from .system import Component, ConfigError, Connection, Origin, ParamKey, PortRef, System
+from .values import KINDS, Kind, article, coerce, type_label
 
 
 @dataclass
@@ -38,8 +46,30 @@ class Setting:
     key: ParamKey
     port: Port
     elements: list[int]
-    values: list[float]
+    values: list  # of the port's kind: floats, ints, bools, str, bytes
     origin: Origin
+
+
+CHANNEL_DTYPES = {1: np.float32, 2: np.int8, 3: np.uint8, 4: np.int16, 5: np.uint16, 6: np.int32, 7: np.uint32,
+                  8: np.int64, 9: np.uint64, 10: np.bool_, 11: np.int32}
+"""stepper.c's cs_kind -> the numpy type of the FMU's values (10: an FMI 3.0 bool, 11: an FMI 2.0 fmi2Boolean)"""
+
+
+@dataclass(eq=False)
+class Channel:
+    """The values of one kind other than Float64 that a unit sets before each doStep (its connected inputs of
+    that kind) or reads after it (its outputs of that kind), converted between V's slots and the FMU's own
+    type in ``buf`` (stepper.c's cs_chan). ``offset``: the first position in the unit's input buffer (an input
+    channel) or in V (an output channel)."""
+
+    kind: Kind
+    code: int  # stepper.c's cs_kind
+    output: bool
+    vrs: np.ndarray  # uint32
+    n: int  # values
+    offset: int
+    buf: np.ndarray
+    fn: object = None  # the binary's Set (input) or Get (output) for the kind
 
 
 @dataclass
@@ -48,14 +78,17 @@ class Unit:
     slave: Slave
     ports: dict[str, Port]
     rate: int = 1  # steps every `rate` macro steps
-    out_ports: list[Port] = field(default_factory=list)
-    out_vrs: np.ndarray = None
+    out_ports: list[Port] = field(default_factory=list)  # the carried outputs: Float64 first, then by kind
+    out_vrs: np.ndarray = None  # of the Float64 outputs
     out_offset: int = 0  # into V
-    n_out: int = 0
-    in_ports: list[Port] = field(default_factory=list)  # connected (or pluggable) input ports
-    in_vrs: np.ndarray = None
+    n_out: int = 0  # values in V, every kind
+    n_out_f64: int = 0  # of them Float64 (the first)
+    in_ports: list[Port] = field(default_factory=list)  # connected (or pluggable) input ports, Float64 first
+    in_vrs: np.ndarray = None  # of the Float64 inputs
     in_offset: dict[str, int] = field(default_factory=dict)  # port -> first position in the input buffer
-    n_in: int = 0
+    n_in: int = 0  # values in the input buffer, every kind
+    n_in_f64: int = 0  # of them Float64 (the first)
+    channels: list[Channel] = field(default_factory=list)  # the other kinds: input channels, then output ones
     gather: np.ndarray = None  # indices into V, one per input-buffer position
     ubuf: np.ndarray = None
     feedthrough: dict[str, set[str]] = field(default_factory=dict)  # output port -> input ports
@@ -101,6 +134,12 @@ class Plan:
     signal_names: list[str]  # names of V's output part, "comp.port[i]"
     signals: list[PortRef]  # the same, parsed
     unzip_dirs: list[str] = field(default_factory=list)  # removed when the run ends
+    slot_kinds: list[Kind] = field(default_factory=list)  # the kind of every slot of V (outputs, then constants)
+
+    @property
+    def signal_kinds(self) -> list[Kind]:
+        """The kind of each signal (as signal_names)."""
+        return self.slot_kinds[: len(self.signal_names)]
 
     def unit(self, name: str) -> Unit:
         for u in self.units:
@@ -183,10 +222,16 @@ def _load_units(system: System, build_root: Path, unzip_dirs: list[str]) -> list
             raise ConfigError(comp.origin, f"component '{comp.name}': {exc}") from None
         unit = Unit(comp=comp, slave=slave, ports=ports, step_multiple_of=step_multiple_of(unzipdir),
                     fall_indicator=cosot_annotation(unzipdir, "FallIndicator", "output"))
-        unit.out_ports = [p for p in ports.values() if p.causality == "output" and p.type in REAL_TYPES]
+        unit.out_ports = by_kind([p for p in ports.values() if p.causality == "output" and p.kind.carried])
         _feedthrough(unit, md)
         units.append(unit)
     return units
+
+
+def by_kind(ports: list[Port]) -> list[Port]:
+    """Float64 ports first (the fast path's), then the others grouped by kind (one channel each), each group in
+    the FMU's order."""
+    return sorted(ports, key=lambda p: p.kind.code)
 
 
 def step_multiple_of(unzipdir: str) -> str | None:
@@ -258,8 +303,10 @@ def _port(units_by_name: dict[str, Unit], ref: PortRef, origin: Origin, causalit
         raise ConfigError(origin, f"'{ref.component}' has no {causality} '{ref.port}'{_suggest(ref.port, wanted)}")
     if port.causality != causality:
         raise ConfigError(origin, f"'{ref.component}.{ref.port}' is an {port.causality}, not an {causality}")
-    if port.type not in REAL_TYPES:
-        raise ConfigError(origin, f"'{ref}' is of type {port.type}; only Real/Float64 ports can be connected")
+    if not port.kind.carried:
+        raise ConfigError(origin, f"'{ref}' is {article(type_label(port))}; {port.type} ports cannot be connected "
+                                  "(cosot carries numbers, Booleans and Enumerations between FMUs); set it as a "
+                                  "parameter instead")
     if ref.first is not None and ref.last > port.size:
         raise ConfigError(origin, f"'{ref}' is out of range: '{ref.component}.{ref.port}' has {port.size} elements")
     return unit, port
@@ -284,11 +331,54 @@ def check_connection(units_by_name, conn: Connection):
     si, di = element_range(conn.source, sp), element_range(conn.target, dp)
     if len(si) != len(di):
         raise ConfigError(conn.origin, f"size mismatch in '{conn}': {len(si)} values feed {len(di)}")
+    problem = type_problem(sp, dp)
+    if problem:
+        raise ConfigError(conn.origin, f"type mismatch in '{conn}': '{conn.source}' is "
+                                       f"{article(type_label(sp))} and '{conn.target}' is "
+                                       f"{article(type_label(dp))}; {problem}")
     if sp.unit and dp.unit and sp.unit != dp.unit:
         raise ConfigError(conn.origin, f"unit mismatch in '{conn}': '{sp.unit}' feeds '{dp.unit}'")
     if su is du:
         raise ConfigError(conn.origin, f"'{conn}' connects '{su.name}' to itself")
     return su, sp, si, du, dp, di
+
+
+def _value_range(port: Port) -> tuple[int, int]:
+    """The integers an integer-like port may hold: an Enumeration's item values, else its kind's range."""
+    if port.items:
+        return min(port.items.values()), max(port.items.values())
+    return port.kind.lo, port.kind.hi
+
+
+def type_problem(sp: Port, dp: Port) -> str | None:
+    """Why output ``sp`` cannot feed input ``dp`` (None: it can). Connections join like types: a Float (64 or
+    32) feeds a Float (a Float64 into a Float32 is rounded to the nearest Float32); an integer feeds an integer
+    whose range holds every value of its own (Int8 -> Int16, UInt16 -> Int32, Integer -> Int64; not UInt16 ->
+    Int16); a Boolean feeds a Boolean; an Enumeration feeds the same Enumeration (the same items) or an
+    integer that holds all its items' values; nothing else (a Real -> an Integer, an Integer -> a Real, a
+    Boolean -> an Integer, an integer -> an Enumeration)."""
+    a, b = sp.kind.family, dp.kind.family
+    like = "connections join like types"
+    if a == "float" and b == "float":
+        return None
+    if a == "bool" and b == "bool":
+        return None
+    if a == "int" and b == "int":
+        if dp.items is not None:
+            if sp.items is not None and sp.items == dp.items:
+                return None
+            if sp.items is not None:
+                return f"{like}: an Enumeration feeds the same Enumeration (the same items)"
+            return f"{like}: an integer need not be one of an Enumeration's items"
+        lo, hi = _value_range(sp)
+        if dp.kind.lo <= lo and hi <= dp.kind.hi:
+            return None
+        return (f"{like}: the values of {type_label(sp)} ({lo} to {hi}) do not all fit {dp.kind.name} "
+                f"({dp.kind.lo} to {dp.kind.hi}); connect it to a wider integer")
+    if a == "float" and b in ("int", "bool"):
+        return f"{like}: a Float is not converted to {article(type_label(dp))} (no rounding on a connection)"
+    return f"{like} (a Float to a Float, an integer to a wide-enough integer, a Boolean to a Boolean, an " \
+           "Enumeration to the same Enumeration)"
 
 
 def _apply_commands(units: list[Unit], parsers: dict) -> None:
@@ -344,24 +434,32 @@ def _build_plan(system: System, build_root: Path, command_parsers, unzip_dirs: l
     # outputs first in V
     offset = 0
     signals: list[PortRef] = []
+    slot_kinds: list[Kind] = []
     for u in units:
         u.out_offset = offset
         u.n_out = sum(p.size for p in u.out_ports)
-        u.out_vrs = np.array([vr for p in u.out_ports for vr in p.vrs], dtype=np.uint32)
+        fast = [p for p in u.out_ports if p.kind.code == 0]
+        u.n_out_f64 = sum(p.size for p in fast)
+        u.out_vrs = np.array([vr for p in fast for vr in p.vrs], dtype=np.uint32)
         offset += u.n_out
         signals += [ref for p in u.out_ports for ref in element_refs(u.name, p)]
+        slot_kinds += [p.kind for p in u.out_ports for _ in range(p.size)]
     # connected (or pluggable) input ports
     all_conns = list(system.connections) + [c for e in system.events for c in (*e.plug, *e.unplug)]
     checked = [check_connection(by_name, c) for c in all_conns]
     for su, sp, si, du, dp, di in checked:
-        if dp.name not in du.in_offset:
-            du.in_offset[dp.name] = du.n_in
+        if all(p is not dp for p in du.in_ports):
             du.in_ports.append(dp)
-            du.n_in += dp.size
     const_offset: dict[tuple[int, int], int] = {}
     index = {id(u): i for i, u in enumerate(units)}
     for i, u in enumerate(units):
-        u.in_vrs = np.array([vr for p in u.in_ports for vr in p.vrs], dtype=np.uint32)
+        u.in_ports = by_kind(u.in_ports)
+        for p in u.in_ports:
+            u.in_offset[p.name] = u.n_in
+            u.n_in += p.size
+        fast = [p for p in u.in_ports if p.kind.code == 0]
+        u.n_in_f64 = sum(p.size for p in fast)
+        u.in_vrs = np.array([vr for p in fast for vr in p.vrs], dtype=np.uint32)
         u.ubuf = np.zeros(u.n_in)
         u.gather = np.zeros(u.n_in, dtype=np.intp)
         for p in u.in_ports:
@@ -370,6 +468,8 @@ def _build_plan(system: System, build_root: Path, command_parsers, unzip_dirs: l
                 const_offset[(i, pos)] = offset
                 u.gather[pos] = offset
                 offset += 1
+                slot_kinds.append(p.kind)
+        u.channels = _channels(u)
     # initially plugged connections; one driver per input element
     links = []
     driven: dict[tuple[int, int], Connection] = {}
@@ -390,9 +490,31 @@ def _build_plan(system: System, build_root: Path, command_parsers, unzip_dirs: l
     _resolve_parameters(units)
     _check_step_multiples(units, system.step)
     _check_inputs_fed(units, driven, index)
-    plan = Plan(system, units, links, offset, const_offset, [str(r) for r in signals], signals, unzip_dirs)
+    plan = Plan(system, units, links, offset, const_offset, [str(r) for r in signals], signals, unzip_dirs,
+                slot_kinds)
     check_patterns(plan)
     return plan
+
+
+def _channels(u: Unit) -> list[Channel]:
+    """One channel per kind other than Float64 among the unit's connected inputs, then among its outputs."""
+    out = []
+    for output, ports, first in ((False, u.in_ports, 0), (True, u.out_ports, u.out_offset)):
+        offset = first
+        groups: dict[str, list[Port]] = {}
+        for p in ports:
+            if p.kind.code != 0:
+                groups.setdefault(p.kind.name, []).append(p)
+        offset = first + sum(p.size for p in ports if p.kind.code == 0)
+        for name, group in groups.items():  # in by_kind order: contiguous in the buffer and in V
+            kind = KINDS[name]
+            code = u.slave.channel_code(kind)
+            n = sum(p.size for p in group)
+            set_fn, get_fn = u.slave.typed(kind)
+            out.append(Channel(kind, code, output, np.array([vr for p in group for vr in p.vrs], dtype=np.uint32),
+                               n, offset, np.zeros(n, dtype=CHANNEL_DTYPES[code]), get_fn if output else set_fn))
+            offset += n
+    return out
 
 
 def _check_unplugs(system: System) -> None:
@@ -445,49 +567,46 @@ def _resolve_parameters(units: list[Unit]) -> None:
                 settable = [p.name for p in u.ports.values() if p.causality in ("parameter", "input")]
                 raise ConfigError(origin, f"component '{u.name}' has no parameter or input '{text}'"
                                           f"{_suggest(key.name, settable)}")
-            setting = make_setting(port, key, value, origin, f"{u.name}.{text}")
-            if not all(isinstance(v, float) and math.isfinite(v) for v in setting.values):
-                raise ConfigError(origin, f"'{u.name}.{text}': values must be finite numbers")
-            u.settings.append(setting)
+            u.settings.append(make_setting(port, key, value, origin, f"{u.name}.{text}"))
 
 
 def make_setting(port: Port, key: ParamKey, value, origin: Origin, label: str) -> Setting:
-    """``value`` for ``key`` of ``port`` as a Setting; ``label`` names the key in errors ("comp.key")."""
+    """``value`` for ``key`` of ``port`` as a Setting; ``label`` names the key in errors ("comp.key"). Values of
+    the port's type (values.py's coerce: a number for a Float, an integer in range for an Int8..UInt64 or an
+    Integer, true or false for a Boolean, an item's name or value for an Enumeration, a string, a hex string
+    for a Binary), within the variable's min and max."""
     if key.element is not None and not 1 <= key.element <= port.size:
         raise ConfigError(origin, f"'{label}' is out of range: '{port.name}' has {port.size} elements")
     elements = list(range(port.size)) if key.element is None else [key.element - 1]
-    values = parameter_values(port, key, value, origin)
+    values = parameter_values(port, key, value, origin, label)
     for k, v in zip(elements, values):
-        if not math.isfinite(v):
-            raise ConfigError(origin, f"'{label}': values must be finite numbers, got {v}")
+        if port.kind.family not in ("float", "int"):
+            continue
         lo = port.lo[k] if k < len(port.lo) else None
         hi = port.hi[k] if k < len(port.hi) else None
         if (lo is not None and v < lo) or (hi is not None and v > hi):
             name = port.name if port.size == 1 else f"{port.name}[{k + 1}]"
-            raise ConfigError(origin, f"'{label}': {v:g} is out of the range of '{name}' "
-                                      f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]")
+            show = (lambda x: f"{x:g}") if port.kind.family == "float" else str
+            raise ConfigError(origin, f"'{label}': {show(v)} is out of the range of '{name}' "
+                                      f"[{'-inf' if lo is None else show(lo)}, {'inf' if hi is None else show(hi)}]")
     return Setting(key, port, elements, values, origin)
 
 
-def parameter_values(port: Port, key: ParamKey | str, value, origin: Origin) -> list[float]:
-    """Values for a whole port (a list of its size, or one number broadcast) or for key 'name[i]'."""
+def parameter_values(port: Port, key: ParamKey | str, value, origin: Origin, label: str | None = None) -> list:
+    """Values for a whole port (a list of its size, or one value broadcast) or for key 'name[i]', each of the
+    port's type."""
     if isinstance(key, str):
         key = ParamKey.parse(key)
+    label = label or str(key)
     if key.element is not None:
         if isinstance(value, list):
-            raise ConfigError(origin, f"'{key}' names one element; give one number")
-        return [_num(value, key, origin)]
+            raise ConfigError(origin, f"'{key}' names one element; give one value")
+        return [coerce(port, value, label, origin)]
     if isinstance(value, list):
         if len(value) != port.size:
             raise ConfigError(origin, f"'{port.name}' has {port.size} elements, {len(value)} values given")
-        return [_num(v, key, origin) for v in value]
-    return [_num(value, key, origin)] * port.size
-
-
-def _num(value, key: str, origin: Origin) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(origin, f"'{key}': {value!r} is not a number")
-    return float(value)
+        return [coerce(port, v, label, origin) for v in value]
+    return [coerce(port, value, label, origin)] * port.size
 
 
 def signal_metadata(plan: Plan) -> list[dict[str, str]]:
@@ -496,10 +615,14 @@ def signal_metadata(plan: Plan) -> list[dict[str, str]]:
     out = []
     for u in plan.units:
         for p in u.out_ports:
+            typed = {} if p.kind.code == 0 else {"type": f"Enumeration {p.declared}".strip() if p.items is not None
+                                                 else p.type}  # a column not of Float64 says its FMI type
+            if p.items:
+                typed["items"] = ", ".join(f"{name}={value}" for name, value in p.items.items())
             for k in range(p.size):
                 unit = p.element_units[k] if k < len(p.element_units) else p.unit
                 text = p.element_descriptions[k] if k < len(p.element_descriptions) else p.description
-                out.append({"unit": unit or "", "description": text or ""})
+                out.append({"unit": unit or "", "description": text or "", **typed})
     return out
 
 

@@ -18,6 +18,12 @@ block and fsyncs it; a torn last line is dropped by :func:`read_traces`.
 open so that it can be rewritten when the folder turns unwritable, and by
 stepper.c's crash handler).
 
+Columns have their signal's type (values.py): float64 for a Float64 (a
+Float32 column float32), int8..uint64 for integers and Enumerations (an FMI 2.0
+Integer or Enumeration int32, an FMI 3.0 Enumeration int64), bool for a
+Boolean; the block holds V's slots as they are (an integer's 64-bit pattern),
+converted when a block is written. CSV writes the same values as text.
+
 The rerun recording (``recording.rrd``) is written from these traces after the run, by
 reports/recording.py (orchestrator/postrun.py starts it), not in the step loop.
 """
@@ -36,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from .system import ConfigError
+from .values import KINDS, Kind, as_values
 
 BLOCK = 2048
 """rows per block (COSOT_RECORD_BLOCK overrides it, for tests that want frequent flushes)"""
@@ -102,10 +109,12 @@ def write_atomic(path: Path, data: bytes) -> None:
 
 class Recorder:
     def __init__(self, folder: Path, names: list[str], indices: np.ndarray, fmt: str = "parquet",
-                 durable: bool | None = None, metadata: list[dict[str, str]] | None = None):
+                 durable: bool | None = None, metadata: list[dict[str, str]] | None = None,
+                 kinds: list[Kind] | None = None):
         self.folder = folder
         self.names = names
         self.indices = indices
+        self.kinds = kinds or [KINDS["Float64"]] * len(names)  # per recorded signal: its column's type
         self.fmt = fmt
         self.block = np.empty((block_size(), 1 + len(names)))
         self.rows = 0
@@ -159,15 +168,15 @@ class Recorder:
     def _table(self, data: np.ndarray):
         import pyarrow as pa
 
-        if self._schema is None:  # once: every column's unit and description, as field metadata
+        if self._schema is None:  # once: every column's type, unit and description (field metadata)
             meta = self.metadata or [{}] * len(self.names)
             fields = [pa.field("time", pa.float64(), metadata={"unit": "s", "description": "simulated time"})]
-            fields += [pa.field(n, pa.float64(), metadata={k: v for k, v in m.items() if v} or None)
-                       for n, m in zip(self.names, meta)]
+            fields += [pa.field(n, _arrow_type(kind), metadata={k: v for k, v in m.items() if v} or None)
+                       for n, m, kind in zip(self.names, meta, self.kinds)]
             self._schema = pa.schema(fields, metadata={"producer": "cosot"})
         # columns from their buffers: pa.array(numpy) would probe for pandas, and import it if installed (0.3 s)
-        columns = [pa.Array.from_buffers(pa.float64(), len(data), [None, pa.py_buffer(np.ascontiguousarray(column))])
-                   for column in data.T]
+        columns = [_arrow_column(pa, data[:, 0], KINDS["Float64"])]
+        columns += [_arrow_column(pa, data[:, i + 1], kind) for i, kind in enumerate(self.kinds)]
         return pa.Table.from_arrays(columns, schema=self._schema)
 
     def _write_part(self, data: np.ndarray) -> None:
@@ -196,7 +205,13 @@ class Recorder:
             csv.writer(header, lineterminator="\n").writerow(["time", *self.names])
             self._csv.write(header.getvalue())
         text = io.StringIO()
-        np.savetxt(text, data, delimiter=",", fmt="%.17g")
+        if all(kind.code == 0 for kind in self.kinds):
+            np.savetxt(text, data, delimiter=",", fmt="%.17g")
+        else:  # integers and Booleans as their values (1/0), Float32 values as the doubles they are exactly
+            columns = [data[:, 0]] + [as_values(data[:, i + 1], kind) for i, kind in enumerate(self.kinds)]
+            formats = ["%.17g"] + ["%.17g" if kind.family == "float" else "%d" for kind in self.kinds]
+            rows = np.rec.fromarrays(columns) if columns else data
+            np.savetxt(text, rows, delimiter=",", fmt=formats)
         self._csv.write(text.getvalue())
         self._csv.flush()
         if self.durable:
@@ -247,9 +262,27 @@ class Recorder:
         shutil.rmtree(self.parts_dir, ignore_errors=True)
 
     def traces(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """(time, {name: values}), each signal's values of its type (int arrays, bool arrays, ...)."""
         data = np.concatenate(self.blocks + [self.block[: self.rows]]) if (self.blocks or self.rows) else \
             np.empty((0, 1 + len(self.names)))
-        return data[:, 0], {name: data[:, i + 1] for i, name in enumerate(self.names)}
+        kinds = getattr(self, "kinds", None) or [KINDS["Float64"]] * len(self.names)
+        return data[:, 0], {name: data[:, i + 1] if kind.code == 0 else as_values(data[:, i + 1], kind)
+                            for i, (name, kind) in enumerate(zip(self.names, kinds))}
+
+
+def _arrow_type(kind: Kind):
+    import pyarrow as pa
+
+    return pa.bool_() if kind.family == "bool" else pa.from_numpy_dtype(np.dtype(kind.dtype))
+
+
+def _arrow_column(pa, column: np.ndarray, kind: Kind):
+    """One recorded column (V's slots) as an Arrow array of the signal's type, from its buffer."""
+    values = np.ascontiguousarray(column) if kind.code == 0 else as_values(column, kind)
+    if kind.family == "bool":
+        return pa.Array.from_buffers(pa.bool_(), len(values), [None, pa.py_buffer(np.packbits(values,
+                                                                                            bitorder="little"))])
+    return pa.Array.from_buffers(_arrow_type(kind), len(values), [None, pa.py_buffer(values)])
 
 
 def write_summary(folder: Path, summary: dict) -> Path:

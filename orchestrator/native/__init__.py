@@ -44,6 +44,13 @@ class Phase(enum.IntEnum):
         return ("setting its inputs", "in doStep", "reading its outputs")[self - 1]
 
 
+class CsChan(ctypes.Structure):
+    """stepper.c's cs_chan: one channel of values of a kind other than Float64 (its size is checked at load)."""
+
+    _fields_ = [("kind", c_int), ("output", c_int), ("fn", c_void_p), ("vrs", c_void_p), ("n_vrs", c_size_t),
+                ("n", c_size_t), ("slots", c_void_p), ("buf", c_void_p)]
+
+
 class CsUnit(ctypes.Structure):
     """stepper.c's cs_unit (the layout is checked against the library at load)."""
 
@@ -54,6 +61,8 @@ class CsUnit(ctypes.Structure):
         ("gather", c_void_p),
         ("out_vrs", c_void_p), ("n_out_vrs", c_size_t), ("out", c_void_p), ("n_out", c_size_t),
         ("wall", c_double),
+        ("n_in_f64", c_size_t), ("n_out_f64", c_size_t), ("chans", c_void_p), ("n_in_chans", c_size_t),
+        ("n_chans", c_size_t),
     ]
 
 
@@ -131,7 +140,7 @@ def _load(path: Path) -> ctypes.CDLL:
         lib = ctypes.CDLL(str(path))
     except OSError as exc:
         raise _BuildError(f"cannot load {path}: {exc}") from None
-    for name in ("cs_unit_size", "cs_failure_size"):
+    for name in ("cs_unit_size", "cs_failure_size", "cs_chan_size"):
         getattr(lib, name).argtypes, getattr(lib, name).restype = [], c_size_t
     lib.cs_unit_layout.argtypes, lib.cs_unit_layout.restype = [POINTER(c_size_t), c_size_t], c_size_t
     check_layout(lib)
@@ -154,6 +163,9 @@ def check_layout(lib: ctypes.CDLL, unit: type = CsUnit, failure: type = CsFailur
     count = lib.cs_unit_layout(offsets, len(offsets))
     c_layout = (lib.cs_unit_size(), list(offsets[:count]), lib.cs_failure_size())
     mirror = (ctypes.sizeof(unit), [getattr(unit, name).offset for name, _ in unit._fields_], ctypes.sizeof(failure))
+    if lib.cs_chan_size() != ctypes.sizeof(CsChan):
+        raise NativeStepperError(f"{lib._name}: cs_chan is {lib.cs_chan_size()} bytes, its mirror CsChan in "
+                                 f"{Path(__file__).name} {ctypes.sizeof(CsChan)}; update CsChan to the C struct")
     if c_layout != mirror:
         raise NativeStepperError(
             f"{lib._name}: the ctypes mirrors in {Path(__file__).name} do not match {SOURCE.name} "
@@ -161,4 +173,4 @@ def check_layout(lib: ctypes.CDLL, unit: type = CsUnit, failure: type = CsFailur
             f"cs_failure: {c_layout[2]} bytes, mirror {mirror[2]}); update CsUnit/CsFailure to the C structs")
 
 
-__all__ = ["CsFailure", "CsUnit", "NativeStepperError", "Phase", "check_layout", "current_position", "load_stepper", "requested_loop"]
+__all__ = ["CsChan", "CsFailure", "CsUnit", "NativeStepperError", "Phase", "check_layout", "current_position", "load_stepper", "requested_loop"]

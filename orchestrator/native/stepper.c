@@ -13,6 +13,7 @@
 #include <signal.h>
 #include <stdbool.h>
 #include <stddef.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -24,7 +25,33 @@ typedef int (*step2_fn)(void *, double, double, int);
 typedef int (*set3_fn)(void *, const unsigned *, size_t, const double *, size_t);
 typedef int (*get3_fn)(void *, const unsigned *, size_t, double *, size_t);
 typedef int (*step3_fn)(void *, double, double, bool, bool *, bool *, bool *, double *);
+typedef int (*val2_fn)(void *, const unsigned *, size_t, void *);
+typedef int (*val3_fn)(void *, const unsigned *, size_t, void *, size_t);
 typedef void (*cs_fn)(void); /* any function pointer (cast to its real type for the call) */
+
+/*
+ * A channel: the values of one kind other than Float64 that a unit sets before its doStep (connected inputs of
+ * that kind) or reads after it (its outputs of that kind), through the binary's Set<Kind>/Get<Kind>, converted
+ * between the slots of V and the FMU's own type in buf. A slot holds a Float32 value as a double and every
+ * integer-like value (integers of any width, Booleans, Enumerations) as the 64-bit two's-complement pattern of
+ * the integer (a UInt64 as its unsigned pattern), so every width travels exactly (orchestrator/values.py).
+ */
+typedef enum {
+    CS_F32 = 1, CS_I8, CS_U8, CS_I16, CS_U16, CS_I32, CS_U32, CS_I64, CS_U64,
+    CS_B8,              /* an FMI 3.0 fmi3Boolean (a C bool) */
+    CS_B32              /* an FMI 2.0 fmi2Boolean (an int) */
+} cs_kind;
+
+typedef struct {
+    int kind;           /* a cs_kind */
+    int output;         /* 0: set from the input buffer before doStep; 1: read into V after it */
+    cs_fn fn;           /* the binary's Set<Kind> (an input) or Get<Kind> (an output) */
+    const unsigned *vrs;
+    size_t n_vrs;
+    size_t n;           /* values */
+    double *slots;      /* its n slots: in the input buffer (an input) or in V (an output) */
+    void *buf;          /* n values of the FMU's type */
+} cs_chan;
 
 typedef struct {
     int version;        /* 2 or 3 */
@@ -42,6 +69,11 @@ typedef struct {
     double *out;        /* into V */
     size_t n_out;
     double wall;        /* accumulated wall time of set + doStep + get [s] */
+    size_t n_in_f64;    /* the Float64 values set by `set`: the first n_in_f64 of ubuf (n_in: all of it) */
+    size_t n_out_f64;   /* the Float64 values read by `get`: the first n_out_f64 of out */
+    const cs_chan *chans; /* the other kinds: n_in_chans input channels, then the output ones */
+    size_t n_in_chans;
+    size_t n_chans;
 } cs_unit;
 
 /* What failed: which unit (index into the array passed), in which phase, with which FMI status. */
@@ -66,6 +98,8 @@ size_t cs_unit_layout(size_t *offsets, size_t max) {
         offsetof(cs_unit, gather),
         offsetof(cs_unit, out_vrs), offsetof(cs_unit, n_out_vrs), offsetof(cs_unit, out), offsetof(cs_unit, n_out),
         offsetof(cs_unit, wall),
+        offsetof(cs_unit, n_in_f64), offsetof(cs_unit, n_out_f64), offsetof(cs_unit, chans),
+        offsetof(cs_unit, n_in_chans), offsetof(cs_unit, n_chans),
     };
     const size_t count = sizeof all / sizeof all[0];
     for (size_t k = 0; k < count && k < max; k++) offsets[k] = all[k];
@@ -78,8 +112,65 @@ static double now(void) {
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+size_t cs_chan_size(void) { return sizeof(cs_chan); }
+
 static void gather(cs_unit *u, const double *V) {
-    for (size_t k = 0; k < u->n_in; k++) u->ubuf[k] = V[u->gather[k]];
+    /* slot by slot, as bytes: an integer's pattern is never read as a double */
+    for (size_t k = 0; k < u->n_in; k++) memcpy(&u->ubuf[k], &V[u->gather[k]], sizeof(double));
+}
+
+static int64_t slot_int(const double *slot) {
+    int64_t v;
+    memcpy(&v, slot, sizeof v);
+    return v;
+}
+
+static void put_int(double *slot, int64_t v) { memcpy(slot, &v, sizeof v); }
+
+#define TO_FMU(T, EXPR) { T *b = (T *)c->buf; for (size_t k = 0; k < c->n; k++) b[k] = (EXPR); } break
+#define FROM_FMU(T, EXPR) { const T *b = (const T *)c->buf; for (size_t k = 0; k < c->n; k++) EXPR; } break
+
+/* The channel's slots into its buffer, converted to the FMU's type. */
+static void to_fmu(const cs_chan *c) {
+    const double *s = c->slots;
+    switch (c->kind) {
+    case CS_F32: TO_FMU(float, (float)s[k]);
+    case CS_I8: TO_FMU(int8_t, (int8_t)slot_int(&s[k]));
+    case CS_U8: TO_FMU(uint8_t, (uint8_t)slot_int(&s[k]));
+    case CS_I16: TO_FMU(int16_t, (int16_t)slot_int(&s[k]));
+    case CS_U16: TO_FMU(uint16_t, (uint16_t)slot_int(&s[k]));
+    case CS_I32: TO_FMU(int32_t, (int32_t)slot_int(&s[k]));
+    case CS_U32: TO_FMU(uint32_t, (uint32_t)slot_int(&s[k]));
+    case CS_I64: TO_FMU(int64_t, slot_int(&s[k]));
+    case CS_U64: TO_FMU(uint64_t, (uint64_t)slot_int(&s[k]));
+    case CS_B8: TO_FMU(bool, slot_int(&s[k]) != 0);
+    case CS_B32: TO_FMU(int, slot_int(&s[k]) != 0);
+    default: break;
+    }
+}
+
+/* The channel's buffer, as the FMU wrote it, into its slots. */
+static void from_fmu(const cs_chan *c) {
+    double *s = c->slots;
+    switch (c->kind) {
+    case CS_F32: FROM_FMU(float, s[k] = (double)b[k]);
+    case CS_I8: FROM_FMU(int8_t, put_int(&s[k], b[k]));
+    case CS_U8: FROM_FMU(uint8_t, put_int(&s[k], b[k]));
+    case CS_I16: FROM_FMU(int16_t, put_int(&s[k], b[k]));
+    case CS_U16: FROM_FMU(uint16_t, put_int(&s[k], b[k]));
+    case CS_I32: FROM_FMU(int32_t, put_int(&s[k], b[k]));
+    case CS_U32: FROM_FMU(uint32_t, put_int(&s[k], b[k]));
+    case CS_I64: FROM_FMU(int64_t, put_int(&s[k], b[k]));
+    case CS_U64: FROM_FMU(uint64_t, memcpy(&s[k], &b[k], sizeof(double)));
+    case CS_B8: FROM_FMU(bool, put_int(&s[k], b[k] ? 1 : 0));
+    case CS_B32: FROM_FMU(int, put_int(&s[k], b[k] != 0));
+    default: break;
+    }
+}
+
+static int chan_call(const cs_unit *u, const cs_chan *c) {
+    return u->version == 2 ? ((val2_fn)c->fn)(u->component, c->vrs, c->n_vrs, c->buf)
+                           : ((val3_fn)c->fn)(u->component, c->vrs, c->n_vrs, c->buf, c->n);
 }
 
 static int fail(cs_failure *failure, int unit, cs_phase phase, int status) {
@@ -106,9 +197,16 @@ static int macro_step(cs_unit *units, int n_units, double *V, int jacobi, cs_fai
         int s;
         if (u->n_in) {
             if (!jacobi) gather(u, V);
-            s = u->version == 2 ? ((set2_fn)u->set)(u->component, u->in_vrs, u->n_in_vrs, u->ubuf)
-                                : ((set3_fn)u->set)(u->component, u->in_vrs, u->n_in_vrs, u->ubuf, u->n_in);
-            if (s > 1) return fail(failure, i, CS_SET, s);
+            if (u->n_in_f64) {
+                s = u->version == 2 ? ((set2_fn)u->set)(u->component, u->in_vrs, u->n_in_vrs, u->ubuf)
+                                    : ((set3_fn)u->set)(u->component, u->in_vrs, u->n_in_vrs, u->ubuf, u->n_in_f64);
+                if (s > 1) return fail(failure, i, CS_SET, s);
+            }
+            for (size_t c = 0; c < u->n_in_chans; c++) {
+                to_fmu(&u->chans[c]);
+                s = chan_call(u, &u->chans[c]);
+                if (s > 1) return fail(failure, i, CS_SET, s);
+            }
         }
         if (u->version == 2) {
             s = ((step2_fn)u->step)(u->component, t, u->h, 1);
@@ -118,10 +216,15 @@ static int macro_step(cs_unit *units, int n_units, double *V, int jacobi, cs_fai
             s = ((step3_fn)u->step)(u->component, t, u->h, true, &event, &terminate, &early, &last);
         }
         if (s > 1) return fail(failure, i, CS_STEP, s);
-        if (u->n_out) {
+        if (u->n_out_f64) {
             s = u->version == 2 ? ((get2_fn)u->get)(u->component, u->out_vrs, u->n_out_vrs, u->out)
-                                : ((get3_fn)u->get)(u->component, u->out_vrs, u->n_out_vrs, u->out, u->n_out);
+                                : ((get3_fn)u->get)(u->component, u->out_vrs, u->n_out_vrs, u->out, u->n_out_f64);
             if (s > 1) return fail(failure, i, CS_GET, s);
+        }
+        for (size_t c = u->n_in_chans; c < u->n_chans; c++) {
+            s = chan_call(u, &u->chans[c]);
+            if (s > 1) return fail(failure, i, CS_GET, s);
+            from_fmu(&u->chans[c]);
         }
         u->wall += now() - t0;
     }
