@@ -91,7 +91,7 @@ class LoadedSystem:
 
     def run(self, out: str | Path | None = None, *, progress: bool = False, init_cache: bool | None = None,
             reports: str = "wait", force: bool = False, timeout_step: float | None = None,
-            log_fmu: bool = False, **overrides) -> RunResult:
+            log_fmu: bool = False, kept=None, **overrides) -> RunResult:
         """Run; with ``out`` a run folder is written (traces, config copy, summary.json, .rrd).
 
         ``init_cache``: restore expensive initializations (the plant's settling) made before with the same
@@ -101,6 +101,10 @@ class LoadedSystem:
 
         ``log_fmu``: the FMUs are instantiated with debug logging on; every message of every FMU, named by its
         component, is in ``result.fmu_log`` (and ``fmu.log`` in the run folder).
+
+        ``kept``: FMUs loaded once and reused from run to run (orchestrator/sweep.py's KeptFMUs, what a sweep's
+        worker holds): the plan takes the components' FMUs from it (no extraction, no loading), and the
+        instances stay alive at the end of the run, to be reset at the next.
 
         ``reports``: with ``out``, what follows the run (orchestrator/postrun.py, the same steps as `cosot
         run`): the walking figures into summary.json, graph.dot, then recording.rrd, scene.rrd, report.html
@@ -112,7 +116,7 @@ class LoadedSystem:
             raise ConfigError(Origin("command line"), f"run folder {out} {out_folder_problem(Path(out))}")
         planned = system.copy()
         rerun, planned.record.rerun = planned.record.rerun, False  # recording.rrd: from the traces, after the run
-        plan = build_plan(planned, build_root(), self.command_parsers)
+        plan = build_plan(planned, build_root(), self.command_parsers, kept)
         try:
             master = Master(plan)
         except BaseException:  # a condition or a loop refused: nothing extracted stays behind
@@ -120,6 +124,7 @@ class LoadedSystem:
             raise
         master.init_cache = init_cache
         master.log_fmu = log_fmu
+        master.keep_instances = kept is not None
         folder = Path(out) if out is not None else None
         run_folder = None  # a non-empty folder refused unless force, run.lock, summary.json "running" (recorder.py)
         if folder is not None:

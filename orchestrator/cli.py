@@ -415,6 +415,37 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    """Variants of a system on Ray (orchestrator/sweep.py): one run folder each, one row each in sweep.parquet."""
+    from .api import load_system
+    from .sweep import SweepInterrupted, parse_param, run_sweep
+    from .system import ConfigError
+
+    overrides = _overrides(args.set, "cosot sweep", "component.parameter")
+    if overrides is None:
+        return 2
+    try:
+        params: dict = {}
+        for item in args.param or []:
+            name, values = parse_param(item)
+            if name in params:
+                raise ConfigError(None, f"--param {name} is given twice")
+            params[name] = values
+        if not args.no_build:
+            _build_entities(load_system(args.config).system)
+        run_sweep(args.config, params, samples=args.samples, seed=args.seed, workers=args.workers,
+                  address=args.address, out=args.out, set=overrides or None, stop_time=args.stop_time,
+                  step=args.step, master=args.master, timeout_step=args.timeout_step, force=args.force,
+                  progress=not args.quiet, log=None if args.quiet else print, command_line=sys.argv[1:])
+    except ConfigError as exc:
+        print(f"cosot sweep: {exc}", file=sys.stderr)
+        return 2
+    except SweepInterrupted as exc:
+        print(f"cosot sweep: {exc}", file=sys.stderr)
+        return 130
+    return 0
+
+
 def _cmd_validate(args: argparse.Namespace) -> int:
     """The validation suite (orchestrator/validate.py): real runs, one table, exit 1 if a row fails."""
     from .validate import run_validation
@@ -509,6 +540,31 @@ def parser() -> argparse.ArgumentParser:
     rp.add_argument("run_dir", help="a run folder (cosot run --out)")
     rp.add_argument("-o", "--output", help="the HTML file to write (default: RUN_DIR/report.html)")
     rp.set_defaults(run=_cmd_report)
+
+    sw = sub.add_parser("sweep", help="run variants of a system on Ray: a run folder and a row of sweep.parquet "
+                                      "each")
+    sw.add_argument("config", help="graph description file (.toml) or SSP (.ssp/.ssd)")
+    sw.add_argument("--param", action="append", metavar="COMP.PARAM=VALUES",
+                    help="a swept parameter (repeatable): v1,v2,... or start:stop:n (a grid), or uniform:low:high "
+                         "or normal:mean:std (drawn --samples times); COMP.PARAM[i] for one element")
+    sw.add_argument("--samples", type=int, help="draws of the sampled parameters")
+    sw.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
+    sw.add_argument("--workers", type=int, help="Ray workers, one CPU each (default: the machine's or the "
+                                                "cluster's CPUs)")
+    sw.add_argument("--address", help="an existing Ray cluster (ray start --head), e.g. 127.0.0.1:6379; default: "
+                                      "a local Ray started for the sweep and stopped after it")
+    sw.add_argument("--out", help="sweep folder (default: runs/<system>-sweep-<date>-<time>)")
+    sw.add_argument("--set", action="append", metavar="COMP.PARAM=VALUE",
+                    help="a parameter or input start value for every variant (repeatable)")
+    sw.add_argument("--stop-time", type=float, help="stop time [s] of every variant")
+    sw.add_argument("--step", type=float, help="macro step [s] of every variant")
+    sw.add_argument("--master", choices=["gauss-seidel", "jacobi"], help="evaluation order")
+    sw.add_argument("--timeout-step", type=_seconds, metavar="SECONDS",
+                    help="a variant fails (status timeout) when one component's set/doStep/get takes longer")
+    sw.add_argument("--no-build", action="store_true", help="do not (re)build cosot's FMUs first")
+    sw.add_argument("--force", action="store_true", help="replace the sweep in a non-empty sweep folder")
+    sw.add_argument("--quiet", action="store_true", help="print nothing but errors (no progress bar)")
+    sw.set_defaults(run=_cmd_sweep)
 
     v = sub.add_parser("validate", help="run the validation suite: the papers' figures beside cosot's (index.html)")
     v.add_argument("--out", default="runs/validate", help="output folder (default: runs/validate)")

@@ -267,6 +267,20 @@ class Slave(ABC):
     def exit_initialization(self) -> None:
         self.fmu.exitInitializationMode()
 
+    def terminate(self) -> None:
+        """End the run and keep the instance, for :meth:`reset` and another run (orchestrator/sweep.py)."""
+        if self.instantiated:
+            try:
+                self.fmu.terminate()
+            except Exception:
+                pass  # an FMU in its error state may refuse; a reset follows
+
+    def reset(self) -> None:
+        """The instance back in the state instantiation leaves it in (fmi2Reset/fmi3Reset), its log emptied:
+        the next run of a kept instance starts as a fresh one does."""
+        self.fmu.reset()
+        self.log.clear()
+
     def terminate_and_free(self) -> None:
         if not self.instantiated:
             return
@@ -538,6 +552,11 @@ class Fmi3Slave(Slave):
     def setup(self, start: float, stop: float | None) -> None:
         self.fmu.enterInitializationMode(startTime=start, stopTime=stop)
         self._readable = True
+
+    def reset(self) -> None:
+        super().reset()
+        self._readable = False  # Instantiated again: no GetFloat64 until initialization mode
+        self._unread = {}
 
     def value_args(self, vrs: int, n_vrs: int, values: int, n_values: int) -> tuple:
         return self.component, vrs, n_vrs, values, n_values

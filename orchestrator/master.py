@@ -228,6 +228,9 @@ class Master:
         self.plugged: dict[tuple[str, str], Link] = {(str(l.conn.source), str(l.conn.target)): l for l in plan.links}
         self.iterations = 0
         self.log_fmu = False  # instantiate the FMUs with debug logging on
+        # leave the FMU instances alive at the end of the run (terminated), for a reset and the next run on
+        # other plans around the same instances (orchestrator/sweep.py's KeptFMUs)
+        self.keep_instances = False
         self.init_cache: bool | None = None  # the initialization-state cache: None from the environment
         self.init_cache_outcome: dict[str, str] = {}  # per cached component, "hit" or "miss" (set by _initialize)
         self._stepper = load_stepper(cache_root())  # None: the Python loop
@@ -344,7 +347,10 @@ class Master:
         # from the initialization-state cache (init_cache.py; off: self.init_cache = False or COSOT_INIT_CACHE=0)
         cache = InitCache(self.plan.units, getattr(self, "init_cache", None))
         for unit in self.plan.units:
-            unit.slave.instantiate(logging_on=self.log_fmu)
+            if unit.slave.instantiated:  # kept alive by an earlier run (keep_instances): as if instantiated
+                unit.slave.reset()
+            else:
+                unit.slave.instantiate(logging_on=self.log_fmu)
         for unit in self.plan.units:
             for setting in unit.settings:  # comp.parameters, parsed at load
                 self._set_variable(unit, setting)
@@ -658,7 +664,10 @@ class Master:
             finally:
                 self._disarm_crash_report()
                 for unit in plan.units:
-                    unit.slave.terminate_and_free()
+                    if self.keep_instances:
+                        unit.slave.terminate()
+                    else:
+                        unit.slave.terminate_and_free()
                 remove_dirs(plan.unzip_dirs)
         wall = time.perf_counter() - wall0
         times, traces = rec.traces()

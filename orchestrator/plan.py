@@ -181,9 +181,11 @@ def resolve_fmu(comp: Component, build_root: Path, base: Path) -> Path:
     return build_root / f"fmi{version}" / f"{text}.fmu"
 
 
-def _load_units(system: System, build_root: Path, unzip_dirs: list[str]) -> list[Unit]:
+def _load_units(system: System, build_root: Path, unzip_dirs: list[str], kept=None) -> list[Unit]:
     """Each distinct FMU is extracted once and its instances share the folder, unless it says it can
-    be instantiated only once per process (then every instance gets its own copy of the binary)."""
+    be instantiated only once per process (then every instance gets its own copy of the binary).
+    ``kept`` (orchestrator/sweep.py's KeptFMUs): a component's FMU loaded by an earlier plan is taken from
+    it (model description, folder and instance, no extraction nor loading), one loaded now is added to it."""
     units = []
     extracted: dict[Path, tuple] = {}
     for comp in system.components:
@@ -196,8 +198,11 @@ def _load_units(system: System, build_root: Path, unzip_dirs: list[str]) -> list
                 hint = (f"; did you mean '{close[0]}'?" if close else
                         f" (if '{comp.fmu}' is a cosot entity, build it with `cosot build {comp.fmu}`)")
             raise ConfigError(comp.origin, f"component '{comp.name}': FMU not found: {path}{hint}")
+        reused = kept.reuse(comp.name, path) if kept is not None else None
         try:
-            if path.resolve() in extracted:
+            if reused is not None:
+                md, unzipdir, slave = reused
+            elif path.resolve() in extracted:
                 md, unzipdir = extracted[path.resolve()]
             else:
                 md, unzipdir, owned = load_model(path)
@@ -216,10 +221,13 @@ def _load_units(system: System, build_root: Path, unzip_dirs: list[str]) -> list
         comp.path = path
         ports = read_ports(md)
         try:
-            slave = open_slave(comp.name, path, unzipdir, md)
+            if reused is None:
+                slave = open_slave(comp.name, path, unzipdir, md)
         except FMUError as exc:
             discard(unzipdir)  # a refused FMU leaves no extraction (its cache entry included)
             raise ConfigError(comp.origin, f"component '{comp.name}': {exc}") from None
+        if kept is not None and reused is None:  # the kept FMUs own its private folder from now on
+            kept.add(comp.name, path, md, unzipdir, slave, unzip_dirs)
         unit = Unit(comp=comp, slave=slave, ports=ports, step_multiple_of=step_multiple_of(unzipdir),
                     fall_indicator=cosot_annotation(unzipdir, "FallIndicator", "output"))
         unit.out_ports = by_kind([p for p in ports.values() if p.causality == "output" and p.kind.carried])
@@ -403,10 +411,11 @@ def _apply_commands(units: list[Unit], parsers: dict) -> None:
                 u.comp.parameter_origins[key] = u.comp.commands_origin
 
 
-def build_plan(system: System, build_root: Path, command_parsers: dict | None = None) -> Plan:
+def build_plan(system: System, build_root: Path, command_parsers: dict | None = None, kept=None) -> Plan:
+    """``kept``: FMUs loaded once and reused by plan after plan (orchestrator/sweep.py's KeptFMUs)."""
     unzip_dirs: list[str] = []
     try:
-        return _build_plan(system, build_root, command_parsers, unzip_dirs)
+        return _build_plan(system, build_root, command_parsers, unzip_dirs, kept)
     except BaseException:
         remove_dirs(unzip_dirs)
         raise
@@ -419,8 +428,8 @@ def remove_dirs(dirs: list[str]) -> None:
         shutil.rmtree(d, ignore_errors=True)
 
 
-def _build_plan(system: System, build_root: Path, command_parsers, unzip_dirs: list[str]) -> Plan:
-    units = _load_units(system, build_root, unzip_dirs)
+def _build_plan(system: System, build_root: Path, command_parsers, unzip_dirs: list[str], kept=None) -> Plan:
+    units = _load_units(system, build_root, unzip_dirs, kept)
     _apply_commands(units, command_parsers or {})
     by_name = {u.name: u for u in units}
     # rates

@@ -2,9 +2,10 @@
 
 Once the master has written the traces and ``summary.json``:
 
-1. the walking figures (reports/walking.py) from the traces still in memory go into ``summary.json``
-   (``walking``), with the run's rerun recording id (``recording_id``: the system's name and a random
-   suffix, so two runs never merge in the viewer);
+1. the walking figures (reports/walking.py) and the interaction figures (reports/interaction.py) from the
+   traces still in memory go into ``summary.json`` (``walking``, ``interaction``), with the run's rerun
+   recording id (``recording_id``: the system's name and a random suffix, so two runs never merge in the
+   viewer);
 2. ``graph.dot``, the system as Graphviz sees it (orchestrator/graph.py), for the report;
 3. a detached process (reports/background.py) writes ``recording.rrd`` (when the config records to
    rerun), ``scene.rrd`` (when the traces hold a robot or a walking pattern), ``report.html`` and
@@ -33,6 +34,7 @@ def finish_run_folder(folder: Path, result, plan=None, *, rerun: bool = True,
                       mode: str = "wait") -> tuple[subprocess.Popen | None, list[Path]]:
     """The post-run steps; (the background process or None, the files it writes)."""
     from ..reports.background import start
+    from ..reports.interaction import interaction_figures
     from ..reports.scene import scene_components
     from ..reports.walking import walking_figures
 
@@ -43,6 +45,9 @@ def finish_run_folder(folder: Path, result, plan=None, *, rerun: bool = True,
     walking = walking_figures(result.time, result.traces) if len(result.time) else None
     if walking is not None:
         summary["walking"] = walking
+    interaction = interaction_figures(result.time, result.traces) if len(result.time) else None
+    if interaction is not None:
+        summary["interaction"] = interaction
     from ..reports.led_walk import led_walk_figures
 
     led = led_walk_figures(result.time, result.traces) if len(result.time) else None
