@@ -66,7 +66,8 @@ TRIPLES2 = [("r", "Real", "0.5", "1.25", 1), ("i", "Integer", "0", "-7", 1), ("b
 def _table(version: int) -> list[Var]:
     out = [Var("time", "Float64", "independent")] if version == 3 else []
     for base, fmi_type, start_in, start_p, size in (TRIPLES3 if version == 3 else TRIPLES2):
-        out += [Var(f"{base}_in", fmi_type, "input", start_in, size), Var(f"{base}_p", fmi_type, "parameter", start_p, size),
+        out += [Var(f"{base}_in", fmi_type, "input", start_in, size),
+                Var(f"{base}_p", fmi_type, "parameter", start_p, size),
                 Var(f"{base}_out", fmi_type, "output", None, size)]
     out += [Var("n", "UInt16" if version == 3 else "Integer", "output"), Var("odd", "Boolean", "output"),
             Var("s_len", "UInt32" if version == 3 else "Integer", "output")]
@@ -563,4 +564,16 @@ def test_cosot_simulate_prints_and_writes_values_of_their_type(fmus, tmp_path):
     rows = (tmp_path / "out.csv").read_text().splitlines()
     header = rows[0].split(",")
     last = dict(zip(header, rows[-1].split(",")))
-    assert (last["AllTypes3.u64_out"], last["AllTypes3.b_out"], last["AllTypes3.n"]) == ("18446744073709551615", "1", "2")
+    assert (last["AllTypes3.u64_out"], last["AllTypes3.b_out"], last["AllTypes3.n"]) == \
+        ("18446744073709551615", "1", "2")
+
+
+def test_cosot_check_reads_outputs_of_every_type(fmus):
+    """cosot check's default run reads every output with its own type's Get (an Int8 through GetInt8, not
+    GetFloat64, which the FMU refuses); this FMU keeps no FMU state, which the state checks then report."""
+    from cosot.orchestrator.check import check_fmu
+
+    findings = {f.name: f for f in check_fmu(fmus["AllTypes3"], steps=3)}
+    assert findings["fmpy.validation.validate_fmu"].ok
+    assert findings["simulate 3 steps of 0.01 s"].ok, findings
+    assert not findings["FMI calls"].ok and "fmi3GetFMUState" in findings["FMI calls"].detail

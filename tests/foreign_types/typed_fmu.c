@@ -86,7 +86,9 @@ static void set_binary(value *x, const unsigned char *data, size_t len) {
 }
 
 static int hexval(char c) {
-    return c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10 : c >= 'A' && c <= 'F' ? c - 'A' + 10 : 0;
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    return c >= 'A' && c <= 'F' ? c - 'A' + 10 : 0;
 }
 
 static void starts(instance *m) {
@@ -102,7 +104,8 @@ static void starts(instance *m) {
             if (d->kind == K_BIN) {
                 size_t n = p ? strlen(p) / 2 : 0;
                 unsigned char buf[256];
-                for (size_t q = 0; q < n && q < sizeof buf; q++) buf[q] = (unsigned char)(hexval(p[2 * q]) * 16 + hexval(p[2 * q + 1]));
+                for (size_t q = 0; q < n && q < sizeof buf; q++)
+                    buf[q] = (unsigned char)(hexval(p[2 * q]) * 16 + hexval(p[2 * q + 1]));
                 set_binary(x, buf, n < sizeof buf ? n : sizeof buf);
                 continue;
             }
@@ -295,21 +298,23 @@ static int walk(instance *m, const char *fn, int fn_kind, int setting, const uns
 #define MAX_VALUES 256
 
 /* One Set and one Get per number type: the slot's f (floats), i (signed, Enumerations) or u (unsigned). */
-#define NUMBER_ACCESS(NAME, CTYPE, KIND, FIELD)                                                                   \
-    static __attribute__((unused)) int set_##NAME(instance *m, const unsigned *vrs, size_t nvr, const CTYPE *values, size_t nv) {      \
-        slot slots[MAX_VALUES];                                                                                   \
-        int n = walk(m, "Set" #NAME, KIND, 1, vrs, nvr, slots, MAX_VALUES);                                       \
-        if (n < 0 || (nv != (size_t)-1 && (size_t)n != nv)) return 3;                                            \
-        for (int q = 0; q < n; q++) m->v[slots[q].j][slots[q].k].FIELD = values[q];                             \
-        return 0;                                                                                                 \
-    }                                                                                                             \
-    static __attribute__((unused)) int get_##NAME(instance *m, const unsigned *vrs, size_t nvr, CTYPE *values, size_t nv) {            \
-        slot slots[MAX_VALUES];                                                                                   \
-        if (m->initializing) outputs(m, -1);                                                                      \
-        int n = walk(m, "Get" #NAME, KIND, 0, vrs, nvr, slots, MAX_VALUES);                                       \
-        if (n < 0 || (nv != (size_t)-1 && (size_t)n != nv)) return 3;                                            \
-        for (int q = 0; q < n; q++) values[q] = (CTYPE)m->v[slots[q].j][slots[q].k].FIELD;                      \
-        return 0;                                                                                                 \
+#define NUMBER_ACCESS(NAME, CTYPE, KIND, FIELD)                                                        \
+    static __attribute__((unused)) int set_##NAME(instance *m, const unsigned *vrs, size_t nvr,              \
+                                                  const CTYPE *values, size_t nv) {                          \
+        slot slots[MAX_VALUES];                                                                              \
+        int n = walk(m, "Set" #NAME, KIND, 1, vrs, nvr, slots, MAX_VALUES);                                  \
+        if (n < 0 || (nv != (size_t)-1 && (size_t)n != nv)) return 3;                                       \
+        for (int q = 0; q < n; q++) m->v[slots[q].j][slots[q].k].FIELD = values[q];                        \
+        return 0;                                                                                            \
+    }                                                                                                        \
+    static __attribute__((unused)) int get_##NAME(instance *m, const unsigned *vrs, size_t nvr, CTYPE *values, \
+                                                  size_t nv) {                                               \
+        slot slots[MAX_VALUES];                                                                              \
+        if (m->initializing) outputs(m, -1);                                                                 \
+        int n = walk(m, "Get" #NAME, KIND, 0, vrs, nvr, slots, MAX_VALUES);                                  \
+        if (n < 0 || (nv != (size_t)-1 && (size_t)n != nv)) return 3;                                       \
+        for (int q = 0; q < n; q++) values[q] = (CTYPE)m->v[slots[q].j][slots[q].k].FIELD;                 \
+        return 0;                                                                                            \
     }
 
 NUMBER_ACCESS(Float64, double, K_F64, f)
@@ -421,14 +426,28 @@ EXPORT int fmi2EnterInitializationMode(void *c) { enter_initialization(c, ((inst
 EXPORT int fmi2ExitInitializationMode(void *c) { exit_initialization(c); return 0; }
 EXPORT int fmi2Terminate(void *c) { (void)c; return 0; }
 EXPORT int fmi2Reset(void *c) { reset(c); return 0; }
-EXPORT int fmi2SetReal(void *c, const unsigned *vr, size_t n, const double *v) { return set_Float64(c, vr, n, v, (size_t)-1); }
-EXPORT int fmi2GetReal(void *c, const unsigned *vr, size_t n, double *v) { return get_Float64(c, vr, n, v, (size_t)-1); }
-EXPORT int fmi2SetInteger(void *c, const unsigned *vr, size_t n, const int *v) { return set_Int32(c, vr, n, v, (size_t)-1); }
+EXPORT int fmi2SetReal(void *c, const unsigned *vr, size_t n, const double *v) {
+    return set_Float64(c, vr, n, v, (size_t)-1);
+}
+EXPORT int fmi2GetReal(void *c, const unsigned *vr, size_t n, double *v) {
+    return get_Float64(c, vr, n, v, (size_t)-1);
+}
+EXPORT int fmi2SetInteger(void *c, const unsigned *vr, size_t n, const int *v) {
+    return set_Int32(c, vr, n, v, (size_t)-1);
+}
 EXPORT int fmi2GetInteger(void *c, const unsigned *vr, size_t n, int *v) { return get_Int32(c, vr, n, v, (size_t)-1); }
-EXPORT int fmi2SetBoolean(void *c, const unsigned *vr, size_t n, const int *v) { return set_bools(c, vr, n, v, sizeof(int), (size_t)-1); }
-EXPORT int fmi2GetBoolean(void *c, const unsigned *vr, size_t n, int *v) { return get_bools(c, vr, n, v, sizeof(int), (size_t)-1); }
-EXPORT int fmi2SetString(void *c, const unsigned *vr, size_t n, const char *const *v) { return set_strings(c, vr, n, v, (size_t)-1); }
-EXPORT int fmi2GetString(void *c, const unsigned *vr, size_t n, const char **v) { return get_strings(c, vr, n, v, (size_t)-1); }
+EXPORT int fmi2SetBoolean(void *c, const unsigned *vr, size_t n, const int *v) {
+    return set_bools(c, vr, n, v, sizeof(int), (size_t)-1);
+}
+EXPORT int fmi2GetBoolean(void *c, const unsigned *vr, size_t n, int *v) {
+    return get_bools(c, vr, n, v, sizeof(int), (size_t)-1);
+}
+EXPORT int fmi2SetString(void *c, const unsigned *vr, size_t n, const char *const *v) {
+    return set_strings(c, vr, n, v, (size_t)-1);
+}
+EXPORT int fmi2GetString(void *c, const unsigned *vr, size_t n, const char **v) {
+    return get_strings(c, vr, n, v, (size_t)-1);
+}
 EXPORT int fmi2DoStep(void *c, double t, double h, int noSetPrior) {
     (void)noSetPrior;
     do_step(c, t, h);
@@ -493,10 +512,18 @@ FMI3_NUMBERS(Int32, int32_t)
 FMI3_NUMBERS(UInt32, uint32_t)
 FMI3_NUMBERS(Int64, int64_t)
 FMI3_NUMBERS(UInt64, uint64_t)
-EXPORT int fmi3SetBoolean(void *c, const unsigned *vr, size_t n, const bool *v, size_t nv) { return set_bools(c, vr, n, v, 1, nv); }
-EXPORT int fmi3GetBoolean(void *c, const unsigned *vr, size_t n, bool *v, size_t nv) { return get_bools(c, vr, n, v, 1, nv); }
-EXPORT int fmi3SetString(void *c, const unsigned *vr, size_t n, const char *const *v, size_t nv) { return set_strings(c, vr, n, v, nv); }
-EXPORT int fmi3GetString(void *c, const unsigned *vr, size_t n, const char **v, size_t nv) { return get_strings(c, vr, n, v, nv); }
+EXPORT int fmi3SetBoolean(void *c, const unsigned *vr, size_t n, const bool *v, size_t nv) {
+    return set_bools(c, vr, n, v, 1, nv);
+}
+EXPORT int fmi3GetBoolean(void *c, const unsigned *vr, size_t n, bool *v, size_t nv) {
+    return get_bools(c, vr, n, v, 1, nv);
+}
+EXPORT int fmi3SetString(void *c, const unsigned *vr, size_t n, const char *const *v, size_t nv) {
+    return set_strings(c, vr, n, v, nv);
+}
+EXPORT int fmi3GetString(void *c, const unsigned *vr, size_t n, const char **v, size_t nv) {
+    return get_strings(c, vr, n, v, nv);
+}
 EXPORT int fmi3SetBinary(void *c, const unsigned *vr, size_t n, const size_t *sizes, const unsigned char *const *v,
                          size_t nv) {
     instance *m = c;
