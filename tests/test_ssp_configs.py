@@ -40,7 +40,13 @@ from cosot.orchestrator.ssp import read_ssp
 from test_ssp import assert_same, run_fmpy, run_libcosim
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
-CONFIGS = ("stand", "hand_admittance", "pg_walk", "walk_forward")
+CONFIGS = tuple(sorted(p.stem for p in CONFIG_DIR.glob("*.toml")))  # every shipped config, as it is
+FMPY_FAILS = {  # config -> the FMU error of FMPy's first step (zeros on every connected input)
+    "stand": "output 'base_pose_des[1]' is not finite (-nan).",  # the SoT: zero foot quaternions
+    "walk_forward": "output 'base_pose_des[1]' is not finite (-nan).",
+    "step_change": "output 'base_pose_des[1]' is not finite (-nan).",
+    "lead_forward": "output 'pose[1]' is not finite (-nan).",  # the grip: a zero hand quaternion
+}
 SHORT = 0.5  # [s], the other tools' runs
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
@@ -94,8 +100,10 @@ def test_every_config_exports_and_runs_back_the_same(name, fmi, exports):
     assert ("will not fire them" in warnings) == bool(toml.events)
     assert ("FMI 3.0 components" in warnings) == (fmi == 3)
 
-    ours = load_system(ssp).run()
-    ref = toml_system(name, fmi).run()
+    # to the end when there are events (every one fires), else 2 s: 400 exchanges of every connection
+    stop = {} if toml.events else {"stop_time": min(toml.stop_time, 2.0)}
+    ours = load_system(ssp).run(**stop)
+    ref = toml_system(name, fmi).run(**stop)
     assert ours.status == ref.status == "ok", ours.error
     assert ours.summary["events"] == ref.summary["events"]
     assert sum(len(t) for t in ref.summary["events"].values()) == len(toml.events)  # every event fired
@@ -167,8 +175,8 @@ def test_fmpy_feeds_zeros_at_its_first_step(exports, tmp_path, monkeypatch):
 
     hand_admittance: the coupling's first wrench in FMPy is that of a leader and follower at the origin,
     -K rest (the spring's rest offset), where cosot's is 0 (the leader starts at that offset); the follower
-    then moves. stand and walk_forward: the SoT's first doStep gets zero foot references (zero quaternions)
-    and fails."""
+    then moves. The walking configs with the robot: the SoT's (or lead_forward's grip's) first doStep gets
+    zero quaternions and fails (FMPY_FAILS)."""
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # FMPy leaves its extractions when a step fails
     theirs = run_fmpy(exports["hand_admittance", 2][0], SHORT, 0.005)
     ours = load_system(exports["hand_admittance", 2][0]).run(master="jacobi", stop_time=SHORT)
@@ -185,15 +193,16 @@ def test_fmpy_feeds_zeros_at_its_first_step(exports, tmp_path, monkeypatch):
             "    try:\n"
             "        simulate_ssp(ssp, stop_time=0.5, step_size=0.005,\n"
             "                     parameter_set=read_ssv(ssp, resource='resources/parameters.ssv'))\n"
+            "        print('ran', flush=True)\n"
             "    except Exception as exc:\n"
             "        print(f'FAILED: {type(exc).__name__}: {exc}', flush=True)\n")
-    proc = subprocess.run([sys.executable, "-c", code, str(exports["stand", 2][0]),
-                           str(exports["walk_forward", 2][0])], capture_output=True, text=True,
-                          env={**os.environ, "TMPDIR": str(tmp_path)})
+    names = sorted(FMPY_FAILS)
+    proc = subprocess.run([sys.executable, "-c", code, *(str(exports[n, 2][0]) for n in names)],
+                          capture_output=True, text=True, env={**os.environ, "TMPDIR": str(tmp_path)})
     assert proc.returncode == 0, proc.stderr
-    failure = ("[ERROR] fmi2DoStep at t = 0.005 s: output 'base_pose_des[1]' is not finite (-nan).\n"
-               "FAILED: FMICallException: fmi2DoStep failed with status 3 (error).\n")
-    assert proc.stdout == failure * 2
+    assert proc.stdout == "".join(f"[ERROR] fmi2DoStep at t = 0.005 s: {FMPY_FAILS[n]}\n"
+                                  "FAILED: FMICallException: fmi2DoStep failed with status 3 (error).\n"
+                                  for n in names)
     assert load_system(exports["stand", 2][0]).run(master="jacobi", stop_time=SHORT).status == "ok"
 
 
