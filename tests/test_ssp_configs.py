@@ -15,8 +15,8 @@ Time alignment (what each tool's sample k holds), as in tests/test_ssp.py:
 Tolerance: 1e-9 of each signal's scale (its largest magnitude, at least 1). libcosim hands the FMUs time points
 made from integer nanoseconds, cosot t0 + k h in floating point; they differ in the last bit, which the FMUs that
 read the time (the pattern generator's schedule, the human's trajectory) carry on and the robot's stiff contacts
-amplify (measured: 1e-10 of the foot wrenches' scale in stand; the lag/gain system of tests/test_ssp.py, which
-reads no time, is bit-identical in libcosim).
+amplify (measured: at most 1e-10 of a signal's scale, walk_forward's foot wrenches; the lag/gain system of
+tests/test_ssp.py, which reads no time, is bit-identical in libcosim).
 """
 
 from __future__ import annotations
