@@ -53,11 +53,13 @@ def test_generated_pg_matches_casadi(compiled):
 def test_generated_footsteps_matches_casadi(compiled):
     _, d, ext = compiled
     rng = np.random.default_rng(2)
-    p = fs.footsteps_parameter_vector()
-    for _ in range(30):
+    for k in range(30):
+        p = fs.footsteps_parameter_vector(anchor_to_plan=float(k % 2))   # both ways of giving the landing
         q = rng.normal(size=4)
+        plan = rng.uniform(-0.03, 0.03, 2)                                # the plan a few cm off
         u = np.concatenate([rng.uniform(-0.5, 0.5, 3), q / np.linalg.norm(q), [0, 0.085, 0, 1, 0, 0, 0],
-                            [0, -0.085, 0, 1, 0, 0, 0], [float(rng.integers(0, 3))], [1.0]])
+                            [0, -0.085, 0, 1, 0, 0, 0], [plan[0], 0.085 + plan[1], 0, 1, 0, 0, 0],
+                            [plan[0], -0.085 + plan[1], 0, 1, 0, 0, 0], [float(rng.integers(0, 3))], [1.0]])
         a = np.asarray(ext["footsteps_output"](0.0, np.zeros(0), u, p)).ravel()
         b = np.asarray(d.output(0.0, np.zeros(0), u, p)).ravel()
         assert np.abs(a - b).max() < 1e-12

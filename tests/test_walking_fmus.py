@@ -68,19 +68,24 @@ def test_parsecmd_errors_name_the_file_and_line(walking_fmus, tmp_path):
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_footsteps_fmu_equals_its_kernel(walking_fmus, version):
-    """Random hand poses and support phases through FMI give what the casadi decider gives."""
+@pytest.mark.parametrize("anchor", [0.0, 1.0])
+def test_footsteps_fmu_equals_its_kernel(walking_fmus, version, anchor):
+    """Random hand poses and support phases through FMI give what the casadi decider gives, with the landing
+    relative to the measured support foot or anchored to the plan's."""
     fmu = walking_fmus["footsteps"].fmi2 if version == 2 else walking_fmus["footsteps"].fmi3
     desc = fs.footstep_decider_entity("footsteps")
-    p = fs.footsteps_parameter_vector()
+    p = fs.footsteps_parameter_vector(anchor_to_plan=anchor)
     rng = np.random.default_rng(7)
     inst = Instance(fmu)
-    inst.initialize()
+    inst.initialize(values={"anchor_to_plan": anchor})
     try:
         for _ in range(20):
             yaw = rng.uniform(-0.5, 0.5)
             hand = [rng.uniform(0.2, 0.8), rng.uniform(-0.5, 0.2), 1.0, np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
+            dx, dy = rng.uniform(-0.03, 0.03, 2)
             values = {"hand_pose": hand, "left_foot": [0, 0.085, 0, 1, 0, 0, 0], "right_foot": [0, -0.085, 0, 1, 0, 0, 0],
+                      "left_foot_plan": [dx, 0.085 + dy, 0, 1, 0, 0, 0],
+                      "right_foot_plan": [dx, -0.085 + dy, 0, 1, 0, 0, 0],
                       "support_phase": float(rng.integers(1, 3)), "step_begin": 1.0}
             names = [port.name for port in desc.inputs]
             assert set(values) == set(names), names
