@@ -41,6 +41,7 @@ REGISTRY: dict[str, Registered] = {
     "robot": Registered("cosot.fmus.plant:robot_spec"),
     "sot": Registered("cosot.models.sot:walking_entity"),
     "stabilizer": Registered("cosot.models.walking.stabilizer:stabilizer_entity"),
+    "wbc": Registered("cosot.models.wbc:entity"),
 }
 
 

@@ -28,7 +28,7 @@ N_CONFIGS = 4
 @pytest.fixture(scope="module")
 def setup():
     data = K.talos_data()
-    spec = ctl.Spec(jlc_joints=K.jlc_candidates(data))
+    spec = K.talos_spec(data)
     fns = K.control_function(data, spec, "t")
     return data, spec, fns, NumpyWbc(data.model, data.frames, spec)
 
@@ -41,14 +41,18 @@ def _rel(a, b) -> float:
 def _cases(spec, seed):
     """(supports, gravity) variants and random arguments of the levels function."""
     rng = np.random.default_rng(seed)
-    nt, ns = len(spec.tasks), spec.jlc_slots
+    nt, nh = len(spec.tasks), len(spec.hold_joints)
+    ns = nh + spec.jlc_slots
     for k, q in enumerate(random_configurations(K.talos_data().model, N_CONFIGS, seed=seed)):
         supports, gravity = [((0.0, 0.0), 0.0), ((1.0, 0.0), 1.0), ((1.0, 1.0), 1.0), ((0.0, 1.0), 0.0)][k % 4]
         n = q.size - 7
         sel = np.zeros((ns, n))
-        for s, j in enumerate(rng.choice(spec.jlc_joints, 2, replace=False)):
+        for s, j in enumerate(spec.hold_joints):
             sel[s, j] = 1.0
-        yield dict(q=q, v=rng.normal(scale=0.5, size=n + 6), gravity=gravity, supports=list(supports),
+        for s, j in enumerate(rng.choice(spec.jlc_joints, 2, replace=False)):
+            sel[nh + s, j] = 1.0
+        yield dict(q=q, v=rng.normal(scale=0.5, size=n + 6), gravity=gravity,
+                   joint_damping=rng.uniform(0.0, 1.0, size=n), supports=list(supports),
                    damping=2.0, selection=sel, jlc_ref=rng.normal(size=ns), active=np.ones(nt),
                    refs=rng.normal(size=3 * nt), thresholds=np.full(nt, 1e-6), low=rng.normal(size=n))
 
@@ -135,6 +139,7 @@ def _constrained_accelerations(data, args, tau, soles):
     mass = pin.crba(model, d, q).copy()
     mass = np.triu(mass) + np.triu(mass, 1).T
     h = pin.nle(model, d, q, v) - (1.0 - args["gravity"]) * pin.computeGeneralizedGravity(model, d, q)
+    h[6:] += args["joint_damping"] * v[6:]
     pin.forwardKinematics(model, d, q, v, np.zeros(model.nv))
     pin.computeJointJacobians(model, d, q)
     pin.updateFramePlacements(model, d)
@@ -216,7 +221,7 @@ def test_the_tick_equals_the_numpy_reference():
     from cosot.models.robot import talos
 
     data = K.talos_data()
-    spec = ctl.Spec(tasks=("left_hand", "right_hand"), soles=(), jlc_joints=K.jlc_candidates(data))
+    spec = K.talos_spec(data, tasks=("left_hand", "right_hand"), soles=())
     ent = K.build_entity(data, spec, "s")
     ref = NumpyWbc(data.model, data.frames, spec)
     U, X = ent.extra["input_layout"], ent.extra["state_layout"]

@@ -20,9 +20,11 @@ each sole's activation an input (1: in contact), its acceleration a_s = −k_s �
 References (eq. 44-45, with the feed-forward of a moving target): for a task at x, ẋ with goal x_t moving
 at v_t, a_t,
 
-    ẋ_des = v_t + (k_p / k_v)(x_t − x),   ν = min(1, v_max / |ẋ_des|),   ẍ_ref = a_t − k_v (ẋ − ν ẋ_des);
+    ẋ_p = (k_p / k_v)(x_t − x),   ν = min(1, v_max / |ẋ_p|),   ẍ_ref = a_t − k_v (ẋ − v_t − ν ẋ_p);
 
-a fixed goal (v_t = a_t = 0) is eq. 44-45 as written (with ∇V pointing to the goal). With
+a fixed goal (v_t = a_t = 0) is eq. 44-45 as written (ẋ_des = ẋ_p, ∇V pointing to the goal); a moving
+one adds its velocity and acceleration, the saturation bounding only the catch-up (after an infeasible
+interval the error is large: unsaturated, the catch-up asks more than the wrists' torque). With
 ``<task>_relative = 1`` the goal is the reference added to where the task was at the first tick.
 
 Joint limits (eq. 40, 42). Each joint has soft limits, the URDF's moved inside by ``jlc_margin``. A joint
@@ -62,6 +64,10 @@ class Spec:
     jlc_slots: int = 4
     """rows of the JLC level: at most this many joints are held at their limits at once (the first ones in
     joint order; a joint past the slots is reported, not held)"""
+    hold_joints: tuple[int, ...] = ()
+    """joints no task uses that the top level holds at their posture (fixed rows above the slots): Talos'
+    grippers, whose rest is their stop and whose 1 g m² would otherwise swing against it whenever the arm
+    accelerates"""
 
 
 @dataclass(frozen=True)
@@ -90,10 +96,10 @@ def build_model(dyn: Dynamics, spec: Spec, support_active: list, support_damping
 
 def task_reference(x, xd, goal, goal_vel, goal_acc, kp, kv, vmax):
     """ẍ_ref of eq. 44-45 with feed-forward (module docstring)."""
-    des = goal_vel + (kp / kv) * (goal - x)
-    speed = cs.sqrt(cs.dot(des, des))
+    pull = (kp / kv) * (goal - x)
+    speed = cs.sqrt(cs.dot(pull, pull))
     nu = cs.fmin(1.0, vmax / cs.fmax(speed, 1e-12))
-    return goal_acc - kv * (xd - nu * des)
+    return goal_acc - kv * (xd - goal_vel - nu * pull)
 
 
 def selected_joints(model: Model, selection: cs.SX) -> Task:

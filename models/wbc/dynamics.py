@@ -11,7 +11,7 @@ the RNEA's nonlinear effects. The quantities the hierarchy needs:
   Schur complement of A_bb), which is exactly the joint block of M⁻¹. It is computed from Featherstone's
   tree factorization M = Lᵀ D L (:mod:`cosot.models.sot.inertia`): M⁻¹ = L⁻¹ D⁻¹ L⁻ᵀ, where L⁻¹ keeps the
   ancestor sparsity, so an entry costs one product per common ancestor.
-* ``drift_solve`` u = M⁻¹ h [nv]: with it, the joint dynamics of eq. 4 read q̈ = A⁻¹ Γ − S_q u (b + g of
+* ``drift_solve`` u = M⁻¹ h [nv] (h with the plant's viscous joint damping d q̇, which the MJCF has): with it, the joint dynamics of eq. 4 read q̈ = A⁻¹ Γ − S_q u (b + g of
   eq. 7-8 is A S_q u). Gravity g_sys is linear in the gravity vector and, for a floating root, is M times
   the base's free-fall acceleration, so M⁻¹ g_sys = (−R_baseᵀ g⃗, 0, 0) exactly: one RNEA pass without
   gravity, and gravity switched on or off at run time.
@@ -104,9 +104,11 @@ class Dynamics:
         through ``gravity_on``, see the module docstring).
     :param gravity_on: SX scalar, 1 for the model's gravity, 0 for none.
     :param gravity_vector: the world gravity [m/s2] (3) that ``gravity_on`` switches on.
+    :param joint_damping: SX [n], viscous joint damping [N m s/rad] of the plant (its torque −d q̇ is part
+        of h); None: none.
     """
 
-    def __init__(self, robot: SymbolicRobot, gravity_on: cs.SX, gravity_vector):
+    def __init__(self, robot: SymbolicRobot, gravity_on: cs.SX, gravity_vector, joint_damping: cs.SX | None = None):
         if not robot.tree.root_is_free_flyer:
             raise ValueError("the whole-body controller of paper 003 needs a free-floating root joint")
         if np.any(robot.gravity != 0.0):
@@ -118,6 +120,7 @@ class Dynamics:
         self.gravity_on = gravity_on
         self.gravity_vector = np.asarray(gravity_vector, float)
         self.parents = velocity_parents(robot.tree)
+        self.joint_damping = joint_damping
 
     @functools.cached_property
     def mass(self) -> cs.SX:
@@ -150,11 +153,17 @@ class Dynamics:
         return out
 
     @functools.cached_property
+    def _velocity_effects(self) -> cs.SX:
+        """b_sys (RNEA without gravity at zero acceleration) plus the joints' viscous damping."""
+        h0 = self.robot.rnea(self.v, cs.SX(self.nv, 1))
+        if self.joint_damping is None:
+            return h0
+        return h0 + cs.vertcat(cs.SX(6, 1), self.joint_damping * self.v[6:])
+
+    @functools.cached_property
     def nonlinear_effects(self) -> cs.SX:
-        """h = b_sys + g_sys [nv] (eq. 1) with gravity switched by ``gravity_on``."""
-        zero = cs.SX(self.nv, 1)
-        h0 = self.robot.rnea(self.v, zero)
-        return h0 + self.gravity_on * cs.mtimes(self.mass, self._free_fall)
+        """h = b_sys + g_sys [nv] (eq. 1) with gravity switched by ``gravity_on`` (and the joint damping)."""
+        return self._velocity_effects + self.gravity_on * cs.mtimes(self.mass, self._free_fall)
 
     @functools.cached_property
     def _free_fall(self) -> cs.SX:
@@ -166,8 +175,7 @@ class Dynamics:
     @functools.cached_property
     def drift_solve(self) -> cs.SX:
         """u = M⁻¹ h [nv]."""
-        zero = cs.SX(self.nv, 1)
-        return self.factor.solve(self.robot.rnea(self.v, zero)) + self.gravity_on * self._free_fall
+        return self.factor.solve(self._velocity_effects) + self.gravity_on * self._free_fall
 
     @functools.cached_property
     def base_inertia_inv(self) -> cs.SX:

@@ -30,7 +30,11 @@ U_r Σ_r⁻¹ U_rᵀ (eq. 38) both in the control law and in J̄_{k|prev}: the l
 U_rᵀ ẍ_k = U_rᵀ ẍ_ref(k) and leaves U_n alone (its torque stays bounded by 1/ε). When every eigenvalue is
 above ε this is Λ itself, so the switch to eq. 38 is the moment the smallest one drops below ε, and the
 level reports itself infeasible. A truncated level is exactly the level of the reduced task U_rᵀ x, so
-the projectors below stay exact.
+the projectors below stay exact. In the level's own force F, a direction's weight 1/σ is ramped in
+(smoothstep) between σ = ε and 2ε instead of jumping from 0 to 1/ε, so that the torque stays continuous
+when a direction rejoins U_r with its error grown during the infeasible interval (paper 003 switches
+hard; with 1/ε = 200 kg and 10 cm of error that jump is hundreds of N m). Above 2ε it is eq. 36 exactly,
+below ε eq. 38 exactly.
 
 The joint-limit level (eq. 40, 42) is the top one: its rows select the violating joints,
 J_sys = S_violating S_q (eq. 42), s slots filled at run time (:mod:`cosot.models.wbc.controller`); its
@@ -95,11 +99,11 @@ class Solved:
     inertia_inv: cs.SX
     """Λ_{k|prev}⁻¹ (inactive: I)"""
     inertia: cs.SX
-    """Λ_{k|prev} (U_r Σ_r⁻¹ U_rᵀ, eq. 38)"""
+    """Λ_{k|prev} (U_r Σ_r⁻¹ U_rᵀ, eq. 38): in J̄_{k|prev} and the projectors"""
     bias: cs.SX
     """ẍ_{k|bias}"""
     mu_p: cs.SX
-    """μ_{k|prev} + p_{k|prev} = −Λ d_k"""
+    """μ_{k|prev} + p_{k|prev} = −Λ d_k (with the force's ramped Λ)"""
     force: cs.SX
     torque: cs.SX
     eigenvalues: list = field(default_factory=list)
@@ -170,11 +174,14 @@ def solve(levels: list[Level], inv_inertia: cs.SX) -> list[Solved]:
         values, vectors, feas, infeasible = [], None, None, None
         if lv.robust:
             values, vectors = jacobi_eigh(lam_inv)
-            lam = cs.SX(m, m)
+            lam, lam_force = cs.SX(m, m), cs.SX(m, m)
             for i in range(m):
-                keep = cs.if_else(values[i] >= lv.threshold, 1 / cs.fmax(values[i], 1e-300), 0.0)
-                col = vectors[:, i]
-                lam = lam + keep * cs.mtimes(col, col.T)
+                inv_value = 1 / cs.fmax(values[i], 1e-300)
+                keep = cs.if_else(values[i] >= lv.threshold, inv_value, 0.0)
+                ramp = cs.fmin(cs.fmax((values[i] - lv.threshold) / cs.fmax(lv.threshold, 1e-300), 0.0), 1.0)
+                outer = cs.mtimes(vectors[:, i], vectors[:, i].T)
+                lam = lam + keep * outer
+                lam_force = lam_force + ramp * ramp * (3 - 2 * ramp) * inv_value * outer
             feas = values[0]
             for val in values[1:]:
                 feas = cs.fmin(feas, val)
@@ -182,8 +189,9 @@ def solve(levels: list[Level], inv_inertia: cs.SX) -> list[Solved]:
         else:
             low, inv_diag = la.cholesky(lam_inv)
             lam = la.backward(low, inv_diag, la.forward(low, inv_diag, cs.SX.eye(m)))
-        mu_p = -cs.mtimes(lam, drift)
-        force = cs.mtimes(lam, ref - bias) + mu_p
+            lam_force = lam
+        mu_p = -cs.mtimes(lam_force, drift)
+        force = cs.mtimes(lam_force, ref - bias) + mu_p
         torque = cs.mtimes(ext.T, force)
         total = total + torque
         done.append(Solved(lv.name, jac, drift, ext, lam_inv, lam, bias, mu_p, force, torque, values, vectors,

@@ -44,24 +44,31 @@ class RobotData:
     joint_names: tuple[str, ...]
     lower: np.ndarray
     upper: np.ndarray
+    damping: np.ndarray
+    """[n] the plant's viscous joint damping [N m s/rad]"""
 
 
 @functools.cache
 def talos_data() -> RobotData:
-    from ..robot import talos
+    from ..robot import mjcf_options, talos
 
     model = talos.load_model(rotor_parameters=True)   # the armature the plant's MJCF has
     limits = talos.joint_limits()
+    damping = mjcf_options.per_joint(mjcf_options.JointDynamics().damping, talos.ACTUATED_JOINT_NAMES, "damping")
     return RobotData(model, dict(talos.FRAMES), talos.half_sitting(), talos.ACTUATED_JOINT_NAMES,
-                     limits.lower, limits.upper)
+                     limits.lower, limits.upper, damping)
 
 
 def _pose_wxyz(q: np.ndarray) -> np.ndarray:
     return np.concatenate([q[0:3], [q[6], q[3], q[4], q[5]]])
 
 
-TASK_DEFAULTS = {"kp": 400.0, "kv": 40.0, "vmax": 2.0, "threshold": 0.02}
-"""A task's gains: k_p [1/s2], k_v [1/s] (critically damped), v_max [m/s]; ε of eq. 38 [1/kg]."""
+TASK_DEFAULTS = {"kp": 225.0, "kv": 30.0, "vmax": 0.3, "threshold": 0.005}
+"""A task's gains: k_p [1/s2], k_v [1/s] (critically damped), v_max [m/s] of the catch-up; ε of eq. 38 [1/kg]
+(Talos' hand: Λ⁻¹'s eigenvalues are 0.05-0.3 1/kg with the arm bent, below 0.005 stretched)."""
+COM_THRESHOLD = 1e-4
+"""ε of the CoM task [1/kg]: the whole robot's mass is behind it (Λ⁻¹ about 1/100 kg⁻¹ free, 4e-4 with two
+soles, the joint-limit level and the hands above)."""
 
 
 @dataclass(frozen=True)
@@ -77,7 +84,7 @@ def _symbols(n: int, spec: ctl.Spec):
     S = cs.SX.sym
     nt = len(spec.tasks)
     return {
-        "gravity": S("gravity"), "supports": S("supports", max(len(spec.soles), 1)),
+        "gravity": S("gravity"), "joint_damping": S("joint_damping", n), "supports": S("supports", max(len(spec.soles), 1)),
         "support_damping": S("support_damping"),
         "goal": S("goal", 3 * nt), "goal_vel": S("goal_vel", 3 * nt), "goal_acc": S("goal_acc", 3 * nt),
         "active": S("active", nt), "kp": S("kp", nt), "kv": S("kv", nt), "vmax": S("vmax", nt),
@@ -100,7 +107,7 @@ def control_function(data: RobotData, spec: ctl.Spec, prefix: str = "wbc") -> Wb
     rob = _robot(data, spec, prefix)
     n, nt = rob.nv - 6, len(spec.tasks)
     s = _symbols(n, spec)
-    dyn = Dynamics(rob, s["gravity"], data.model.gravity.linear)
+    dyn = Dynamics(rob, s["gravity"], data.model.gravity.linear, s["joint_damping"])
     supports = [s["supports"][i] for i in range(len(spec.soles))]
     model = ctl.build_model(dyn, spec, supports, s["support_damping"])
     active = [s["active"][i] for i in range(nt)]
@@ -119,11 +126,17 @@ def control_function(data: RobotData, spec: ctl.Spec, prefix: str = "wbc") -> Wb
     side_rows, target = ctl.violating(qj[rows], qd[rows], s["side_prev"][rows], push[rows], lim)
     ref_rows = ctl.joint_limit_reference(qj[rows], qd[rows], target, lim)
     weights, placed = ctl.slots([cs.fabs(side_rows[i]) for i in range(len(rows))], spec.jlc_slots)
-    selection = cs.SX(spec.jlc_slots, n)
-    selection[:, rows] = weights
-    slot_active = [cs.sum2(weights[k, :]) for k in range(spec.jlc_slots)]
-    solved = ctl.solve(model, spec, selection, slot_active, cs.mtimes(weights, ref_rows), active, refs,
-                       [s["threshold"][i] for i in range(nt)])
+    hold = list(spec.hold_joints)
+    selection = cs.SX(len(hold) + spec.jlc_slots, n)
+    for k, j in enumerate(hold):
+        selection[k, j] = 1.0
+    selection[len(hold):, rows] = weights
+    slot_active = [cs.SX(1.0)] * len(hold) + [cs.sum2(weights[k, :]) for k in range(spec.jlc_slots)]
+    hold_at = cs.fmin(cs.fmax(s["posture_ref"][hold], s["lower"][hold] + s["jlc_margin"]),
+                      s["upper"][hold] - s["jlc_margin"]) if hold else cs.SX(0, 1)
+    hold_ref = ctl.joint_limit_reference(qj[hold], qd[hold], hold_at, lim) if hold else cs.SX(0, 1)
+    solved = ctl.solve(model, spec, selection, slot_active, cs.vertcat(hold_ref, cs.mtimes(weights, ref_rows)),
+                       active, refs, [s["threshold"][i] for i in range(nt)])
     side = cs.SX(n, 1)
     for i, r in enumerate(rows):
         side[r] = placed[i] * side_rows[i]
@@ -142,17 +155,18 @@ def control_function(data: RobotData, spec: ctl.Spec, prefix: str = "wbc") -> Wb
 
 def levels_function(rob: SymbolicRobot, dyn: Dynamics, spec: ctl.Spec, prefix: str) -> cs.Function:
     """The hierarchy with the JLC mask and every level's ẍ_ref given, for the tests:
-    (q, v, gravity, supports, support_damping, selection[s x n] (S_violating, rows one-hot or zero),
+    (q, v, gravity, joint_damping[n], supports, support_damping, selection[s x n] (S_violating, rows one-hot or zero),
     jlc_ref[s], active[nt], refs[3 nt], thresholds[nt], low[n])
     -> A⁻¹, u, and per level J_k, d_k, J_{k|prev}, Λ⁻¹, Λ, ẍ_bias, μ + p, Γ_k, N_prev(k), J̄_{k|prev}, then
     N_Kᵀ applied to a given torque."""
     n, nt = rob.nv - 6, len(spec.tasks)
     S = cs.SX.sym
-    gravity, supports, damping = S("gravity"), S("supports", max(len(spec.soles), 1)), S("support_damping")
-    ns = spec.jlc_slots
+    gravity, joint_damping = S("gravity"), S("joint_damping", n)
+    supports, damping = S("supports", max(len(spec.soles), 1)), S("support_damping")
+    ns = len(spec.hold_joints) + spec.jlc_slots
     selection, jlc_ref, active, refs, eps, low = (S("selection", ns, n), S("jlc_ref", ns), S("active", nt),
                                                   S("refs", 3 * nt), S("thresholds", nt), S("low", n))
-    dyn = Dynamics(rob, gravity, dyn.gravity_vector)
+    dyn = Dynamics(rob, gravity, dyn.gravity_vector, joint_damping)
     model = ctl.build_model(dyn, spec, [supports[i] for i in range(len(spec.soles))], damping)
     slot_active = [cs.sum2(selection[k, :]) for k in range(ns)]
     solved = ctl.solve(model, spec, selection, slot_active, jlc_ref, [active[i] for i in range(nt)],
@@ -162,8 +176,8 @@ def levels_function(rob: SymbolicRobot, dyn: Dynamics, spec: ctl.Spec, prefix: s
         outs += [sv.jac, sv.drift, sv.extended, sv.inertia_inv, sv.inertia, sv.bias, sv.mu_p, sv.torque, null,
                  inverse]
     outs.append(hi.project_lowest(solved, dyn.inv_inertia, low))
-    return cs.Function(f"{prefix}_levels", [rob.q, rob.v, gravity, supports, damping, selection, jlc_ref, active,
-                                            refs, eps, low], outs)
+    return cs.Function(f"{prefix}_levels", [rob.q, rob.v, gravity, joint_damping, supports, damping, selection,
+                                            jlc_ref, active, refs, eps, low], outs)
 
 
 LEVEL_OUTPUTS = ("jac", "drift", "extended", "inertia_inv", "inertia", "bias", "mu_p", "torque", "null",
@@ -221,6 +235,8 @@ def build_entity(data: RobotData, spec: ctl.Spec = ctl.Spec(), prefix: str = "wb
     params = [
         parameter("gravity", 1, "1", "1: the model's gravity, 0: none (free floating; the robot FMU's gravity "
                   "parameter)", 1.0, 0.0, 1.0),
+        parameter("joint_damping", n, "N.m.s/rad", "the robot's viscous joint damping, compensated (the plant's "
+                  "MJCF)", data.damping, 0.0, 1e4, elements=joints("N.m.s/rad")),
         parameter("support_damping", 1, "1/s", "k_s: a supporting sole's acceleration is -k_s times its velocity",
                   0.0, 0.0, 1e4),
     ]
@@ -232,7 +248,7 @@ def build_entity(data: RobotData, spec: ctl.Spec = ctl.Spec(), prefix: str = "wb
             parameter(f"{name}_vmax", 1, "m/s", f"v_max of the {name} task (eq. 45)", TASK_DEFAULTS["vmax"],
                       1e-6, 1e3),
             parameter(f"{name}_threshold", 1, "1/kg", f"epsilon: below it the {name} task is infeasible and "
-                      "eq. 38 applies", TASK_DEFAULTS["threshold"], 0.0, 1e6),
+                      "eq. 38 applies", COM_THRESHOLD if name == "com" else TASK_DEFAULTS["threshold"], 0.0, 1e6),
             parameter(f"{name}_relative", 1, "1", f"1: {name}_ref is relative to the task's first-tick position",
                       0.0, 0.0, 1.0),
         ]
@@ -293,18 +309,21 @@ def build_entity(data: RobotData, spec: ctl.Spec = ctl.Spec(), prefix: str = "wb
         return cs.vertcat(*[ps[f"{name}_{key}"] for name in spec.tasks])
 
     tau, feas, infeasible, side, xpos = fns.control(
-        q, v, ps["gravity"], supports, ps["support_damping"], goal, cs.vertcat(*vels), cs.vertcat(*accs),
+        q, v, ps["gravity"], ps["joint_damping"], supports, ps["support_damping"], goal, cs.vertcat(*vels), cs.vertcat(*accs),
         cs.vertcat(*[us[f"{name}_active"] for name in spec.tasks]), per_task("kp"), per_task("kv"),
         per_task("vmax"), per_task("threshold"), xs["side"], ps["jlc"], ps["jlc_margin"], ps["jlc_lookahead"],
         ps["jlc_kp"], ps["jlc_kv"], ps["jlc_vmax"], ps["joint_lower"], ps["joint_upper"], ps["fric_gain"],
         ps["posture_gain"], ps["posture_ref"], ps["posture_compensation"])
     x_next = X.pack(xs, tau=tau, feasibility=feas, infeasible=infeasible, side=side, x=xpos, goal=goal,
                     anchor=anchor, started=[cs.SX(1.0)])
-    step = cs.Function(f"{prefix}_step", [t, h, x, u, p], cs.cse([x_next]), ["t", "h", "x", "u", "p"], ["x_next"])
+    # dense: a structural zero (the held joints' S_violating) would make casadi's C write a compressed vector
+    step = cs.Function(f"{prefix}_step", [t, h, x, u, p], cs.cse([cs.densify(x_next)]), ["t", "h", "x", "u", "p"],
+                       ["x_next"])
     ys = [xs["tau"], xs["feasibility"], xs["infeasible"], xs["side"]]
     for i in range(nt):
         ys += [xs["x"][3 * i:3 * i + 3], xs["goal"][3 * i:3 * i + 3]]
-    output = cs.Function(f"{prefix}_output", [t, x, u, p], [cs.vertcat(*ys)], ["t", "x", "u", "p"], ["y"])
+    output = cs.Function(f"{prefix}_output", [t, x, u, p], [cs.densify(cs.vertcat(*ys))], ["t", "x", "u", "p"],
+                         ["y"])
     init = cs.Function(f"{prefix}_init", [p], [cs.densify(cs.SX(X.size, 1))], ["p"], ["x0"])
     from . import __doc__ as package_doc
 
@@ -327,12 +346,24 @@ def _positions_function(data: RobotData, spec: ctl.Spec, prefix: str) -> cs.Func
 
 
 def jlc_candidates(data: RobotData) -> tuple[int, ...]:
-    """The joints the JLC level watches: all but the grippers, whose rest position is their limit (they
-    take no part in the tasks)."""
+    """The joints the JLC level watches: all but the grippers (held instead: :func:`held_joints`)."""
     return tuple(i for i, name in enumerate(data.joint_names) if "gripper" not in name)
+
+
+def held_joints(data: RobotData) -> tuple[int, ...]:
+    """The grippers: no task uses them, their rest position is their stop."""
+    return tuple(i for i, name in enumerate(data.joint_names) if "gripper" in name)
+
+
+def talos_spec(data: RobotData, **changes) -> ctl.Spec:
+    """The registered entity's spec (JLC on all joints but the grippers, which are held; six joints at their
+    limits at once: in Fig. 2-3's reach up to five are, the legs swinging to keep the momentum), with
+    ``changes``."""
+    return ctl.Spec(**{"jlc_joints": jlc_candidates(data), "hold_joints": held_joints(data), "jlc_slots": 6,
+                       **changes})
 
 
 def entity(name: str = "wbc") -> Entity:
     """The registered ``wbc``: Talos, JLC, CoM, left hand, right hand, FRIC; both soles can support."""
     data = talos_data()
-    return build_entity(data, ctl.Spec(jlc_joints=jlc_candidates(data)), prefix=name)
+    return build_entity(data, talos_spec(data), prefix=name)

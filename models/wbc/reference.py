@@ -41,12 +41,14 @@ class NumpyWbc:
 
     # --- the robot (section II) ---------------------------------------------------------------------
 
-    def dynamics(self, q, v, gravity: float):
-        """M, h, A⁻¹, u = M⁻¹ h, S̄_q (eq. 1-14)."""
+    def dynamics(self, q, v, gravity: float, joint_damping=None):
+        """M, h, A⁻¹, u = M⁻¹ h, S̄_q (eq. 1-14); h with the joints' viscous damping."""
         model, data = self.model, self.data
         mass = pin.crba(model, data, q).copy()
         mass = np.triu(mass) + np.triu(mass, 1).T
         h = pin.nle(model, data, q, v).copy() - (1.0 - gravity) * pin.computeGeneralizedGravity(model, data, q)
+        if joint_damping is not None:
+            h[6:] += np.asarray(joint_damping, float) * v[6:]
         minv = np.linalg.inv(mass)
         sbar = np.vstack([-np.linalg.solve(mass[:6, :6], mass[:6, 6:]), np.eye(self.n)])
         return mass, h, minv[6:, 6:], np.linalg.solve(mass, h), sbar
@@ -114,14 +116,17 @@ class NumpyWbc:
                 values, vectors = np.linalg.eigh(0.5 * (lam_inv + lam_inv.T))
                 keep = values >= eps
                 lam = (vectors[:, keep] / values[keep]) @ vectors[:, keep].T  # eq. 38 (Λ when all kept)
+                ramp = np.clip((values - eps) / max(eps, 1e-300), 0.0, 1.0)
+                weight = ramp * ramp * (3 - 2 * ramp) / np.maximum(values, 1e-300)
+                lam_force = (vectors * weight) @ vectors.T                    # ramped between ε and 2ε
                 rec["feasibility"] = values.min()
                 rec["infeasible"] = float(values.min() < eps)
                 rec["eigenvalues"], rec["eigenvectors"] = values, vectors
             else:
-                lam = np.linalg.inv(lam_inv)
+                lam = lam_force = np.linalg.inv(lam_inv)
             inverse = inv_inertia @ ext.T @ lam                           # J̄_{k|prev}
-            mu_p = -lam @ drift
-            force = lam @ (ref - bias) + mu_p
+            mu_p = -lam_force @ drift
+            force = lam_force @ (ref - bias) + mu_p
             torque = ext.T @ force                                        # eq. 36
             rec.update(inertia=lam, inverse=inverse, bias=bias, mu_p=mu_p, force=force, torque=torque)
             out.append(rec)
@@ -129,10 +134,11 @@ class NumpyWbc:
             null = null - inverse @ ext                                   # eq. 33
         return out, null
 
-    def levels(self, q, v, gravity, supports, damping, selection, jlc_ref, active, refs, thresholds, low):
+    def levels(self, q, v, gravity, joint_damping, supports, damping, selection, jlc_ref, active, refs, thresholds,
+               low):
         """What :func:`cosot.models.wbc.kernel.levels_function` returns, in the same order."""
         spec = self.spec
-        mass, h, inv, u, sbar = self.dynamics(q, v, gravity)
+        mass, h, inv, u, sbar = self.dynamics(q, v, gravity, joint_damping)
         sole_keys = [k for _, k in spec.soles]
         models = self.tasks(q, v, u, sbar, list(spec.tasks) + sole_keys)
         sup = self.support({k: models[k] for k in sole_keys}, supports, damping, mass, u, sbar) if spec.soles \
@@ -161,7 +167,7 @@ class NumpyWbc:
         """tau, feasibility, infeasible, side (per joint), task positions: the kernel's control function,
         with p the entity's parameters by name (numpy arrays)."""
         spec, n = self.spec, self.n
-        mass, h, inv, u, sbar = self.dynamics(q, v, float(p["gravity"][0]))
+        mass, h, inv, u, sbar = self.dynamics(q, v, float(p["gravity"][0]), p["joint_damping"])
         sole_keys = [k for _, k in spec.soles]
         models = self.tasks(q, v, u, sbar, list(spec.tasks) + sole_keys)
         sup = self.support({k: models[k] for k in sole_keys}, supports, float(p["support_damping"][0]), mass, u,
@@ -171,9 +177,9 @@ class NumpyWbc:
         for i, name in enumerate(spec.tasks):
             t = tasks[name]
             kp, kv, vmax = (float(p[f"{name}_{k}"][0]) for k in ("kp", "kv", "vmax"))
-            des = goal_vel[i] + kp / kv * (goals[i] - t.position)
-            nu = min(1.0, vmax / max(np.linalg.norm(des), 1e-12))
-            refs.append(goal_acc[i] - kv * (t.rate - nu * des))
+            pull = kp / kv * (goals[i] - t.position)
+            nu = min(1.0, vmax / max(np.linalg.norm(pull), 1e-12))
+            refs.append(goal_acc[i] - kv * (t.rate - goal_vel[i] - nu * pull))
         qj, qd = q[7:], v[6:]
         joints = self.supported(TaskModel(qj, np.hstack([np.zeros((n, 6)), np.eye(n)]), np.eye(n), -u[6:], qd),
                                 sup, sbar)
@@ -203,11 +209,17 @@ class NumpyWbc:
                     chosen.append((j, -jkv * (qd[j] - nu * des)))
         lv = []
         if spec.jlc:
-            sel = np.zeros((spec.jlc_slots, n))
-            ref = np.zeros(spec.jlc_slots)
+            hold = list(spec.hold_joints)
+            sel = np.zeros((len(hold) + spec.jlc_slots, n))
+            ref = np.zeros(len(hold) + spec.jlc_slots)
+            for s, j in enumerate(hold):
+                at = min(max(p["posture_ref"][j], lower[j]), upper[j])      # inside the soft limits
+                des = jkp / jkv * (at - qj[j])
+                nu = min(1.0, jvmax / max(abs(des), 1e-12))
+                sel[s, j], ref[s] = 1.0, -jkv * (qd[j] - nu * des)
             for s, (j, r) in enumerate(chosen):
-                sel[s, j], ref[s] = 1.0, r
-            jsys = np.hstack([np.zeros((spec.jlc_slots, 6)), sel])
+                sel[len(hold) + s, j], ref[len(hold) + s] = 1.0, r
+            jsys = np.hstack([np.zeros((sel.shape[0], 6)), sel])
             joint = self.supported(TaskModel(sel @ qj, jsys, sel, -sel @ u[6:], sel @ qd), sup, sbar)
             lv.append((joint.jac, joint.drift, ref, sel.sum(axis=1), False, 0.0))
         for i, name in enumerate(spec.tasks):
