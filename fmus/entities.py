@@ -38,6 +38,7 @@ REGISTRY: dict[str, Registered] = {
     "footsteps": Registered("cosot.models.walking.footsteps:footstep_decider_entity"),
     "human": Registered("cosot.models.modelica.entities:human"),
     "pg": Registered("cosot.models.walking.pg:pattern_generator_entity", "cosot.models.walking.parsecmd:pg_commands"),
+    "reach_target": Registered("cosot.models.wbc.target:entity"),
     "robot": Registered("cosot.fmus.plant:robot_spec"),
     "sot": Registered("cosot.models.sot:walking_entity"),
     "stabilizer": Registered("cosot.models.walking.stabilizer:stabilizer_entity"),

@@ -88,7 +88,7 @@ def _symbols(n: int, spec: ctl.Spec):
         "support_damping": S("support_damping"),
         "goal": S("goal", 3 * nt), "goal_vel": S("goal_vel", 3 * nt), "goal_acc": S("goal_acc", 3 * nt),
         "active": S("active", nt), "kp": S("kp", nt), "kv": S("kv", nt), "vmax": S("vmax", nt),
-        "threshold": S("threshold", nt), "side_prev": S("side_prev", n),
+        "threshold": S("threshold", nt), "infeasible_prev": S("infeasible_prev", nt), "side_prev": S("side_prev", n),
         "jlc": S("jlc"), "jlc_margin": S("jlc_margin"), "jlc_lookahead": S("jlc_lookahead"),
         "jlc_kp": S("jlc_kp"), "jlc_kv": S("jlc_kv"), "jlc_vmax": S("jlc_vmax"),
         "lower": S("lower", n), "upper": S("upper", n),
@@ -144,7 +144,12 @@ def control_function(data: RobotData, spec: ctl.Spec, prefix: str = "wbc") -> Wb
     tau = sum((sv.torque for sv in solved), cs.SX(n, 1)) + hi.project_lowest(solved, dyn.inv_inertia, low)
     ops = solved[1:] if spec.jlc else solved
     feas = cs.vertcat(*[sv.feasibility for sv in ops])
-    infeasible = cs.vertcat(*[a * sv.infeasible for a, sv in zip(active, ops)])
+    # the port: set when σ_min < ε (eq. 38 applies), cleared when σ_min ≥ 2ε (the level is back to eq. 36)
+    infeasible = cs.vertcat(*[a * cs.if_else(cs.logic_or(sv.feasibility < s["threshold"][i],
+                                                         cs.logic_and(s["infeasible_prev"][i] > 0.5,
+                                                                      sv.feasibility < 2 * s["threshold"][i])),
+                                             1.0, 0.0)
+                              for i, (a, sv) in enumerate(zip(active, ops))])
     x = cs.vertcat(*[model.tasks[name].position for name in spec.tasks])
     names = ["q", "v", *s]
     control = cs.Function(f"{prefix}_control", [rob.q, rob.v, *s.values()],
@@ -222,8 +227,9 @@ def build_entity(data: RobotData, spec: ctl.Spec = ctl.Spec(), prefix: str = "wb
         port("tau", n, "N.m", "joint torques of the last tick, pinocchio order", 0.0, elements=joints("N.m")),
         port("feasibility", nt, "", "smallest eigenvalue of each operational task's Lambda_{k|prev(k)}^-1 [1/kg] "
              f"(eq. 37), priority order: {', '.join(spec.tasks)}", 0.0),
-        port("infeasible", nt, "1", "1 while the task's feasibility is below its threshold (eq. 38's law "
-             f"applies), priority order: {', '.join(spec.tasks)}", 0.0),
+        port("infeasible", nt, "1", "1 from the tick the task's feasibility drops below its threshold (eq. 38's "
+             "law applies) until it is back above twice the threshold (eq. 36 again), priority order: "
+             f"{', '.join(spec.tasks)}", 0.0),
         port("jlc_violating", n, "1", "S_violating (eq. 42): +1 at the upper limit, -1 at the lower, 0 free", 0.0,
              elements=joints("1")),
     ]
@@ -311,7 +317,7 @@ def build_entity(data: RobotData, spec: ctl.Spec = ctl.Spec(), prefix: str = "wb
     tau, feas, infeasible, side, xpos = fns.control(
         q, v, ps["gravity"], ps["joint_damping"], supports, ps["support_damping"], goal, cs.vertcat(*vels), cs.vertcat(*accs),
         cs.vertcat(*[us[f"{name}_active"] for name in spec.tasks]), per_task("kp"), per_task("kv"),
-        per_task("vmax"), per_task("threshold"), xs["side"], ps["jlc"], ps["jlc_margin"], ps["jlc_lookahead"],
+        per_task("vmax"), per_task("threshold"), xs["infeasible"], xs["side"], ps["jlc"], ps["jlc_margin"], ps["jlc_lookahead"],
         ps["jlc_kp"], ps["jlc_kv"], ps["jlc_vmax"], ps["joint_lower"], ps["joint_upper"], ps["fric_gain"],
         ps["posture_gain"], ps["posture_ref"], ps["posture_compensation"])
     x_next = X.pack(xs, tau=tau, feasibility=feas, infeasible=infeasible, side=side, x=xpos, goal=goal,

@@ -163,7 +163,7 @@ class NumpyWbc:
 
     # --- the whole tick (what the kernel's step computes) ---------------------------------------------
 
-    def control(self, q, v, p: dict, side_prev, goals, goal_vel, goal_acc, active, supports):
+    def control(self, q, v, p: dict, side_prev, goals, goal_vel, goal_acc, active, supports, infeasible_prev=None):
         """tau, feasibility, infeasible, side (per joint), task positions: the kernel's control function,
         with p the entity's parameters by name (numpy arrays)."""
         spec, n = self.spec, self.n
@@ -231,7 +231,10 @@ class NumpyWbc:
         tau = sum(rec["torque"] for rec in solved) + null.T @ low
         ops = solved[1:] if spec.jlc else solved
         feas = np.array([rec["feasibility"] for rec in ops])
-        infeasible = np.array([a * rec["infeasible"] for a, rec in zip(active, ops)])
+        prev = np.zeros(len(ops)) if infeasible_prev is None else infeasible_prev
+        eps = [float(p[f"{name}_threshold"][0]) for name in spec.tasks]
+        infeasible = np.array([a * float(rec["feasibility"] < e or (pr > 0.5 and rec["feasibility"] < 2 * e))
+                               for a, rec, e, pr in zip(active, ops, eps, prev)])
         x = np.concatenate([tasks[name].position for name in spec.tasks])
         return tau, feas, infeasible, side, x
 
@@ -258,6 +261,6 @@ class NumpyWbc:
         tau, feas, infeasible, side, xpos = self.control(
             q, v, ps, xs["side"], goals, [us[f"{t}_ref_vel"] for t in spec.tasks],
             [us[f"{t}_ref_acc"] for t in spec.tasks], [us[f"{t}_active"][0] for t in spec.tasks],
-            [us[f"{s}_support"][0] for s, _ in spec.soles])
+            [us[f"{s}_support"][0] for s, _ in spec.soles], xs["infeasible"])
         return X.pack(xs, tau=tau, feasibility=feas, infeasible=infeasible, side=side, x=xpos,
                       goal=np.concatenate(goals), anchor=anchor, started=[1.0])
