@@ -167,3 +167,46 @@ def test_eq_38_keeps_the_torques_bounded(run):
     tau_bare = np.column_stack([np.asarray(bare[f"wbc.tau[{i}]"]) for i in range(1, 33)])
     print(f"peak |tau|: {np.abs(tau).max():.0f} N m with eq. 38, {np.abs(tau_bare).max():.0f} N m without")
     assert np.abs(tau).max() < 0.25 * np.abs(tau_bare).max()
+
+
+# ---- Fig. 4-5: configs/reach_shoulder_limit.toml ----------------------------------------------------------
+
+SHOULDER_CONFIG = CONFIG.parent / "reach_shoulder_limit.toml"
+
+
+@pytest.fixture(scope="module")
+def shoulder():
+    result = load_system(SHOULDER_CONFIG).run(stop_time=1.5)
+    assert result.status == "ok", result.error
+    tr = Traces(result)
+    tr.hand = tr("robot.right_hand_pose", 7)[:, :3]
+    tr.goal = tr("wbc.right_hand_goal", 3)
+    tr.err = np.linalg.norm(tr.hand - tr.goal, axis=1)
+    tr.err[0] = np.inf                 # before the first tick
+    return tr
+
+
+def test_the_goal_is_reached_with_the_shoulder_on_its_limit(shoulder):
+    """The right shoulder's lateral joint enters S_violating first and is held at its soft limit (within 2
+    mrad) from then on (in S_violating until the goal is reached: released once nothing pushes it out); the
+    hand reaches its goal (within 1 cm, then 1 mm) while the shoulder sits there; the
+    task never becomes infeasible (its measure stays above 2ε) and no joint passes a limit by 0.01 rad.
+    Reported against the paper's: limit at 0.5 s, goal at 0.7 s."""
+    tr = shoulder
+    lim = talos.joint_limits()
+    joint = talos.ACTUATED_JOINT_NAMES.index("arm_right_2_joint")
+    q = tr("robot.q", 32)
+    soft = lim.upper[joint] - 0.05                                 # the wbc's jlc_margin
+    held = tr("wbc.jlc_violating", 32)[:, joint]
+    k_limit = int(np.argmax(held > 0.5))
+    k_goal = int(np.argmax(tr.err < 0.01))
+    print(f"shoulder in S_violating at {tr.t[k_limit]:.3f} s (within 2 mrad of its soft limit from "
+          f"{tr.t[np.argmax(q[:, joint] > soft - 0.002)]:.3f} s), goal within 1 cm at {tr.t[k_goal]:.3f} s "
+          "(paper: 0.5 s and 0.7 s)")
+    assert 0 < k_limit < k_goal and tr.err[k_goal:].max() < 0.01 and tr.err[-1] < 0.001
+    settled = tr.t >= tr.t[k_limit] + 0.2
+    on_the_way = settled & (tr.t < tr.t[k_goal])
+    assert held[on_the_way].mean() > 0.99      # held while the hand gets there (a tick's release at most)
+    assert np.abs(q[settled, joint] - soft).max() < 0.002
+    assert tr("wbc.infeasible[3]").max() == 0.0 and tr("wbc.feasibility[3]")[1:].min() > 2 * EPS
+    assert np.maximum(q - lim.upper, lim.lower - q).max() < 0.01
