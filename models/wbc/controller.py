@@ -136,8 +136,16 @@ def solve(model: Model, spec: Spec, selection: cs.SX, slot_active: list, jlc_ref
         out.append(hi.Level("jlc", sel.jac, sel.drift, jlc_ref, list(slot_active), robust=False))
     for name, on, ref, eps in zip(spec.tasks, task_active, task_refs, thresholds):
         t = model.tasks[name]
-        out.append(hi.Level(name, t.jac, t.drift, ref, [on] * t.jac.size1(), True, eps))
+        out.append(hi.Level(name, t.jac, t.drift, ref, [on] * t.jac.size1(), True, eps, weighted(model, name)))
     return hi.solve(out, model.dyn.inv_inertia)
+
+
+def weighted(model: Model, name: str) -> cs.SX:
+    """G = J A⁻¹ of an operational task, computed once for the hierarchy and the release test."""
+    cache = model.__dict__.setdefault("_weighted", {})
+    if name not in cache:
+        cache[name] = cs.mtimes(model.tasks[name].jac, model.dyn.inv_inertia)
+    return cache[name]
 
 
 def inertia_times(dyn: Dynamics, x: cs.SX) -> cs.SX:
@@ -151,7 +159,7 @@ def demand(model: Model, spec: Spec, task_active: list, task_refs: list) -> cs.S
     out = cs.SX(model.dyn.n, 1)
     for name, on, ref in zip(spec.tasks, task_active, task_refs):
         t = model.tasks[name]
-        g = cs.mtimes(t.jac, inv)
+        g = weighted(model, name)
         gram = cs.mtimes(g, t.jac.T) + DEMAND_DAMPING * cs.SX.eye(t.jac.size1())
         out = out + on * cs.mtimes(g.T, la.spd_solve(gram, ref - t.drift))
     return out

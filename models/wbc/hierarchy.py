@@ -84,6 +84,8 @@ class Level:
     """eq. 37-38 (m <= 3); else Cholesky"""
     threshold: cs.SX | float = 0.0
     """ε of eq. 38"""
+    weighted: cs.SX | None = None
+    """J_k A⁻¹ when the caller has it (unmasked); None: computed here"""
 
 
 @dataclass
@@ -163,7 +165,7 @@ def solve(levels: list[Level], inv_inertia: cs.SX) -> list[Solved]:
         m = lv.jac.size1()
         jac, drift, ref = (_mask_rows(lv.jac, lv.active), _mask_rows(lv.drift, lv.active),
                            _mask_rows(lv.acc_ref, lv.active))
-        g = cs.mtimes(jac, inv_inertia)                               # G_k = J_k A⁻¹
+        g = _mask_rows(lv.weighted, lv.active) if lv.weighted is not None else cs.mtimes(jac, inv_inertia)  # J_k A⁻¹
         ext = jac
         for s in done:                                                # J_k N_prev(k) = J_k − Σ (G_k J̄_i) J_i
             ext = ext - cs.mtimes(cs.mtimes(cs.mtimes(g, s.extended.T), s.inertia), s.extended)
