@@ -446,6 +446,63 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_safe_area(args: argparse.Namespace) -> int:
+    """The SafeArea study (orchestrator/safe_area.py): sweep, fit, re-check; or --check of the current one."""
+    import json
+    import time
+
+    from . import safe_area
+    from .api import load_system
+    from .system import ConfigError
+
+    log = (lambda *a, **k: None) if args.quiet else print
+    try:
+        if not args.no_build:
+            _build_entities(load_system(safe_area.CONFIG).system)
+        if args.check:
+            out = Path(args.out or "runs/safe_area-check")
+            report = safe_area.run_check(out, workers=args.workers, address=args.address, seed=args.seed)
+            (out / "check.json").write_text(json.dumps(report, indent=1, default=str) + "\n")
+            bad = [c for c in report["corners"] if not c["feasible"]]
+            walk = report["walk"]
+            log(f"corners feasible: {len(report['corners']) - len(bad)}/{len(report['corners'])}"
+                + "".join(f"\n  corner {c['corner']} ({c['x']:.3f}, {c['y']:.3f}, {c['theta']:.2f}): {c['reason']}"
+                          for c in bad))
+            log(f"walk of {walk['steps']} random steps inside: {walk['status']}, fell: {walk['fell']}")
+            log(f"wrote {out / 'check.json'}")
+            return 0 if report["corners_feasible"] and not walk["fell"] and walk["status"] == "ok" else 1
+        out = Path(args.out) if args.out else Path("runs") / f"safe_area-{time.strftime('%Y%m%d-%H%M%S')}"
+        command = f"cosot safe-area --samples {args.samples} --seed {args.seed}" + (" --write" if args.write else "")
+        box = safe_area.BOX
+        if args.box:
+            try:
+                box = dict(zip(("x", "y", "theta"), (tuple(float(v) for v in part.split(":"))
+                                                     for part in args.box.split(","))))
+            except ValueError:
+                box = {}
+            if len(box) != 3 or any(len(r) != 2 or not r[0] < r[1] for r in box.values()):
+                raise ConfigError(None, f"--box {args.box}: write xmin:xmax,ymin:ymax,thetamin:thetamax")
+            command += f" --box {args.box}"
+        record = safe_area.run_study(out, samples=args.samples, seed=args.seed, workers=args.workers,
+                                     address=args.address, sweep_folder=args.sweep, progress=not args.quiet,
+                                     log=log, command=command, box=box)
+    except ConfigError as exc:
+        print(f"cosot safe-area: {exc}", file=sys.stderr)
+        return 2
+    fit = record["fit"]
+    if fit is None:
+        print(f"cosot safe-area: no SafeArea fitted: {record['fit_error']} (wrote {out / 'study.json'})",
+              file=sys.stderr)
+        return 1
+    log(f"SafeArea: {', '.join(f'({x:.3f}, {y:.3f})' for x, y in fit['polygon'])}; yaw "
+        f"[{fit['theta_limits'][0]:.2f}, {fit['theta_limits'][1]:.2f}] rad; area {fit['area']:.4f} m2")
+    log(f"wrote {out / 'safe_area.toml'}, {out / 'samples.csv'}, {out / 'study.json'}, {out / 'safe_area.png'}")
+    if args.write:
+        for path in safe_area.write_results(out):
+            log(f"wrote {path}")
+    return 0 if record["corners_feasible"] and not record["walk"]["fell"] else 1
+
+
 def _cmd_validate(args: argparse.Namespace) -> int:
     """The validation suite (orchestrator/validate.py): real runs, one table, exit 1 if a row fails."""
     from .validate import run_validation
@@ -566,11 +623,31 @@ def parser() -> argparse.ArgumentParser:
     sw.add_argument("--quiet", action="store_true", help="print nothing but errors (no progress bar)")
     sw.set_defaults(run=_cmd_sweep)
 
+    sa = sub.add_parser("safe-area", help="the SafeArea study: a sweep of two steps, the largest safe polygon, its "
+                                          "re-check (paper 001 V-B, Fig. 4)")
+    sa.add_argument("--samples", type=int, default=1000, help="variants (two steps each) to draw (default 1000)")
+    sa.add_argument("--seed", type=int, default=17, help="seed of the draws, the fit and the walk (default 17)")
+    sa.add_argument("--workers", type=int, help="Ray workers (default: the machine's CPUs)")
+    sa.add_argument("--address", help="an existing Ray cluster (default: a local Ray for the study)")
+    sa.add_argument("--out", help="output folder (default: runs/safe_area-<date>-<time>)")
+    sa.add_argument("--box", metavar="X0:X1,Y0:Y1,T0:T1", help="where the right foot's footprints are drawn "
+                                                              "(default -0.4:0.4,-0.4:-0.08,-0.5:0.5; the left "
+                                                              "foot's mirrored)")
+    sa.add_argument("--sweep", type=Path, metavar="DIR", help="analyse this finished sweep of "
+                                                              "configs/safe_area/two_steps.toml instead of running one")
+    sa.add_argument("--write", action="store_true", help="write the results where the repository keeps them: "
+                                                         "configs/params/safe_area.toml, configs/safe_area/")
+    sa.add_argument("--check", action="store_true", help="only re-check configs/params/safe_area.toml: its corners "
+                                                         "and a walk of 20 random steps inside")
+    sa.add_argument("--no-build", action="store_true", help="do not (re)build cosot's FMUs first")
+    sa.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    sa.set_defaults(run=_cmd_safe_area)
+
     v = sub.add_parser("validate", help="run the validation suite: the papers' figures beside cosot's (index.html)")
     v.add_argument("--out", default="runs/validate", help="output folder (default: runs/validate)")
     v.add_argument("--only", action="append", metavar="NAME",
                    help="run only these parts (repeatable or comma-separated): fig2, fig3, zmp, task_switch, "
-                        "priority, admittance")
+                        "priority, admittance, safe_area")
     v.set_defaults(run=_cmd_validate)
 
     d = sub.add_parser("demo", help="build every FMU and simulate each with FMPy")

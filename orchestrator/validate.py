@@ -11,8 +11,10 @@ the command exits 1 when a row fails.
 Parts: ``fig2`` (paper 001 Fig. 2: a landing moved 15 cm forward at 2.4 s), ``fig3`` (paper 001 Fig. 3:
 the orthogonal ZMP fluctuation with and without the preview correction), ``zmp`` (paper 001 Fig. 5e /
 Fig. 6: the real ZMP against the reference on walk_forward), ``task_switch`` (paper 000 IV-D: a hand
-task pushed and removed while standing), ``priority`` (paper 000 eq. 8-9 on the walking stack) and
-``admittance`` (paper 000 eq. 11 against its closed form).
+task pushed and removed while standing), ``priority`` (paper 000 eq. 8-9 on the walking stack),
+``admittance`` (paper 000 eq. 11 against its closed form) and ``safe_area`` (paper 001 Fig. 4: the SafeArea
+the study of orchestrator/safe_area.py computed, its figure from the study's samples, its corners and a walk
+of 20 random steps inside it run again).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ class Row:
     passed: bool
     run: str                      # the run folder, relative to the output folder
     values: dict = field(default_factory=dict)
+    image: str | None = None      # a figure shown below the table (relative to the output folder)
 
 
 class Runs:
@@ -216,8 +219,60 @@ def part_admittance(runs: Runs) -> list[Row]:
                 {"max_error": err})]
 
 
+def part_safe_area(runs: Runs) -> list[Row]:
+    """The SafeArea of configs/params/safe_area.toml (the study's, the decider's default): the study's record
+    and samples drawn in Fig. 4's view, each corner of the prism walked to again (a sweep, one run each), and
+    a walk of 20 random steps inside it with its report."""
+    from . import safe_area as sa
+
+    polygon, theta = sa.read_params()
+    record = json.loads((sa.RESULTS / "study.json").read_text())
+    steps = sa.read_samples(sa.RESULTS / "samples.csv")
+    out = runs.out / "safe_area"
+    out.mkdir(parents=True, exist_ok=True)
+    image = sa.figure(out / "safe_area.png", steps, record["fit"], record)
+    t0 = time.perf_counter()
+    checked = sa.check_corners(polygon, theta, out / "corners")
+    runs.log(f"  ran the SafeArea's {len(checked)} corners ({time.perf_counter() - t0:.1f} s, a sweep on Ray)")
+    for c in checked:
+        runs.done[f"safe_area_corner{c['corner']}"] = c
+    walk_steps = sa.random_steps(polygon, theta, sa.WALK_STEPS, record["seed"])
+    walk = runs.get("safe_area_walk", sa.walk_config(walk_steps, out / "walk.toml"))
+    w = walk.summary.get("walking") or {}
+    bad = [c for c in checked if not c["feasible"]]
+    same = np.allclose(np.array(record["fit"]["polygon"]), polygon, atol=5e-5) and \
+        np.allclose(record["fit"]["theta_limits"], theta, atol=5e-5)
+    rel = image.relative_to(runs.out).as_posix()
+    fit = record["fit"]
+    return [Row("safe_area", "paper 001 Fig. 4: the SafeArea",
+                "a region built from an intensive generation of trajectories (self-collision, dynamic stability, "
+                "joint limits): any step between two footprints in it is highly likely feasible",
+                f"{record['steps']} steps of {record['samples']} runs (two steps each, full closed loop): "
+                f"{record['feasible']} feasible; the largest hexagon with a {100 * fit['margin']:.0f} cm margin: "
+                f"area {fit['area']:.3f} m2, yaw [{theta[0]:.2f}, {theta[1]:.2f}] rad, {fit['steps_inside']} "
+                f"steps from and to it, all feasible; the decider's default: {'yes' if same else 'NO'}",
+                ">= 500 steps simulated; every step from and to it feasible; configs/params/safe_area.toml is the fit",
+                record["steps"] >= 500 and fit["steps_inside"] == fit["feasible_inside"] and same,
+                "safe_area_walk", {"steps": record["steps"], "feasible": record["feasible"], "area": fit["area"],
+                                   "theta_limits": list(theta)}, rel),
+            Row("safe_area", "paper 001 Fig. 4: the SafeArea's corners", "(the paper tests its region offline)",
+                f"{len(checked) - len(bad)}/{len(checked)} corners (6 vertices at both yaw limits) feasible when "
+                f"walked to from the standing start, one run each" +
+                "".join(f"; corner {c['corner']} ({c['x']:.3f}, {c['y']:.3f}, {c['theta']:.2f}): {c['reason']}"
+                        for c in bad),
+                "every corner feasible (no fall, ZMP margin, landing within 1 cm)", not bad, "safe_area_walk",
+                {"corners": [{k: c[k] for k in ("x", "y", "theta", "feasible", "reason")} for c in checked]}),
+            Row("safe_area", "paper 001 V-B: steps clipped into the SafeArea",
+                "clipping steps into it is a stable strategy for footprint decisions",
+                f"a walk of {len(walk_steps)} random steps drawn inside it: {walk.status}, {w.get('steps_taken')} "
+                f"steps taken, fell: {str(bool(w.get('fell'))).lower()}, ZMP margin "
+                f"{1e3 * (w.get('zmp_margin_min') or float('nan')):.1f} mm",
+                "does not fall", walk.status == "ok" and not w.get("fell"), "safe_area_walk",
+                {"fell": bool(w.get("fell")), "steps_taken": w.get("steps_taken")})]
+
+
 PARTS = {"fig2": part_fig2, "fig3": part_fig3, "zmp": part_zmp, "task_switch": part_task_switch,
-         "priority": part_priority, "admittance": part_admittance}
+         "priority": part_priority, "admittance": part_admittance, "safe_area": part_safe_area}
 
 
 # ----------------------------------------------------------------------------------------------- page
@@ -240,7 +295,12 @@ def write_index(out: Path, rows: list[Row], seconds: float, runs: int) -> Path:
                      f"<td><a href='{e(r.run)}/report.html'>{e(r.figure)}</a></td><td>{e(r.paper)}</td>"
                      f"<td>{e(r.cosot)}</td><td>{e(r.threshold)}</td>"
                      f"<td class='{'pass' if r.passed else 'fail'}'>{'pass' if r.passed else 'FAIL'}</td></tr>")
-    parts.append("</table></body></html>\n")
+    parts.append("</table>")
+    for r in rows:
+        if r.image:
+            parts.append(f"<figure data-part='{e(r.part)}'><img src='{e(r.image)}' alt='{e(r.figure)}' "
+                         f"style='max-width: 100%'><figcaption>{e(r.figure)}</figcaption></figure>")
+    parts.append("</body></html>\n")
     path = out / "index.html"
     path.write_text("".join(parts))
     (out / "validate.json").write_text(json.dumps({"rows": [asdict(r) for r in rows], "seconds": seconds},

@@ -142,10 +142,12 @@ ALLOWED = {
 reports/ reads run folders and imports nothing from orchestrator/)."""
 
 ORCHESTRATOR_TIES = {"cosot.orchestrator.cli", "cosot.orchestrator.demo", "cosot.orchestrator.postrun",
-                     "cosot.orchestrator.validate", "cosot.orchestrator.api"}
+                     "cosot.orchestrator.validate", "cosot.orchestrator.api", "cosot.orchestrator.safe_area"}
 """The modules that tie building, running and reporting together, the only orchestrator modules importing fmus/
 or reports/: the CLI, the Python API it calls (cosot's command parsers by default), what they share (the
-post-run steps, so that `run(out=...)` writes what `cosot run` writes) and the validation suite."""
+post-run steps, so that `run(out=...)` writes what `cosot run` writes), the validation suite, and the SafeArea
+study (it runs a sweep and fits its polygon from the runs' traces with reports/safe_area.py, as validate measures
+its rows with reports/)."""
 
 
 def test_imports_go_one_way():

@@ -54,14 +54,15 @@ def test_hand_at_rest_steps_on_the_spot(decide):
 
 def test_hand_moved_forward_and_turned(decide):
     rest = np.array(talos.RIGHT_HAND_REST_IN_RIGHT_SOLE)
-    # the hand pulled 0.1 m forward and turned 0.1 rad: the right foot follows (left support)
+    # the hand pulled 0.05 m forward and turned 0.1 rad: the right foot follows (left support; inside the
+    # SafeArea, which reaches 0.08 m forward at the stance's y)
     T = np.eye(4)
     T[:3, :3] = [[np.cos(0.1), -np.sin(0.1), 0], [np.sin(0.1), np.cos(0.1), 0], [0, 0, 1]]
-    T[0, 3] = 0.1
+    T[0, 3] = 0.05
     target = reference.homogeneous([0.0, -0.17, 0.0, 1, 0, 0, 0]) @ T        # wanted right foot in left frame
     hand = _pose(reference.homogeneous(LEFT) @ target @ reference.homogeneous(rest))
     fp, _ = decide(hand, LEFT, RIGHT, 1.0, 1.0)
-    np.testing.assert_allclose(fp, [0.1, -0.17, 0.1], atol=1e-4)
+    np.testing.assert_allclose(fp, [0.05, -0.17, 0.1], atol=1e-4)
 
 
 def _inside(p, V, tol=1e-9):

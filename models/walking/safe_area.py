@@ -15,10 +15,18 @@ import numpy as np
 
 NVERT = 6    # polygon vertices (structural); repeat a vertex for fewer
 
-# For Talos (feet 0.17 m apart, soles 0.2 x 0.11 m): sagittal steps up to 0.25 m forward (VI-B
-# walks with 0.2 m), 0.15 m back, lateral distance 0.16..0.30 m, corners cut; counter-clockwise.
-DEFAULT_POLYGON_RIGHT = ((-0.05, -0.30), (0.15, -0.30), (0.25, -0.24), (0.25, -0.16), (-0.15, -0.16), (-0.15, -0.26))
-DEFAULT_THETA_RIGHT = (-0.35, 0.15)     # [rad]: turning the right foot outwards more than inwards
+# Computed by the SafeArea study (issue 17, orchestrator/safe_area.py) on 2026-12-16 with
+#   cosot safe-area --samples 1000 --seed 17 --write
+# 1000 variants of configs/safe_area/two_steps.toml through the full walking loop (pg -> stabilizer -> sot
+# -> robot in MuJoCo), 2000 steps simulated, 954 feasible (no fall, ZMP margin >= 5 mm away from contact
+# changes, landing within 1 cm); the largest hexagon around the standing footprint with a 1 cm / 0.05 rad
+# margin, its 12 corners each re-checked by a run of its own. The same numbers as configs/params/safe_area.toml
+# (tests/test_safe_area.py holds them equal); the samples are configs/safe_area/samples.csv. The guess it
+# replaces: ((-0.05, -0.30), (0.15, -0.30), (0.25, -0.24), (0.25, -0.16), (-0.15, -0.16), (-0.15, -0.26)),
+# yaw (-0.35, 0.15). Counter-clockwise, the right foot relative to the left support foot.
+DEFAULT_POLYGON_RIGHT = ((0.1597, -0.1864), (-0.0153, -0.1494), (-0.2099, -0.1690), (-0.1737, -0.2872),
+                         (0.0026, -0.3525), (0.2084, -0.2954))
+DEFAULT_THETA_RIGHT = (-0.15, 0.25)     # [rad]: the right foot turned outwards (< 0) or inwards (> 0)
 
 
 def check_polygon(vertices) -> np.ndarray:
