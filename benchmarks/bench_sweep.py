@@ -23,6 +23,7 @@ machine is noisy).
 
 from __future__ import annotations
 
+import os
 import shutil
 import statistics
 import sys
@@ -67,7 +68,8 @@ def main() -> int:
         ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="WARNING")
         print(f"Ray start-up: {time.perf_counter() - t0:.1f} s (once per cosot sweep, not counted below)")
         rate = {1: [], 2: []}
-        cost = []
+        cost, inside = [], []
+        load0 = os.getloadavg()[0]
         try:
             for k in range(REPEAT):
                 for workers in (1, 2):
@@ -80,18 +82,24 @@ def main() -> int:
                     if workers == 1:
                         done = sorted(df["finished_at"])
                         cost.append(statistics.median(b - a for a, b in zip(done[1:], done[2:])))
+                        inside.append(statistics.median(df["wall_time_loop"][1:]))
                     shutil.rmtree(out)
         finally:
             ray.shutdown()
+    load1 = os.getloadavg()[0]
     loop = min(loops)
     one, two = max(rate[1]), max(rate[2])
     per = min(cost)
-    print(f"{N} variants of {CONFIG.relative_to(ROOT)} ({PARAM} = 4..6), each 18 s simulated:")
+    print(f"{N} variants of {CONFIG.relative_to(ROOT)} ({PARAM} = 4..6), each 18 s simulated; load average "
+          f"{load0:.1f} before, {load1:.1f} after (2 cores shared with other work: every figure moves with it):")
     print(f"  1 worker:  {one:.2f} variants/s")
     print(f"  2 workers: {two:.2f} variants/s   2 vs 1: {two / one:.2f}x  target >= 1.7x: "
           f"{'PASS' if two / one >= 1.7 else 'MISS'}")
     print(f"  a variant in the sweep (1 worker, median interval): {per:.3f} s against a warm single run's step loop "
           f"{loop:.3f} s: {per / loop:.2f}x  target <= 1.1x: {'PASS' if per / loop <= 1.1 else 'MISS'}")
+    step = inside[cost.index(per)]
+    print(f"  (the same sweep's own step loops, measured beside it: {step:.3f} s a variant, {per / step:.2f}x: "
+          f"what a variant adds to its loop -- plan, reset and initialization, run folder, walking figures)")
     return 0
 
 

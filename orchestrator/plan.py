@@ -543,8 +543,8 @@ def check_patterns(plan: Plan) -> None:
     for pattern in plan.system.record.signals:
         if pattern == "*":
             continue
-        if not any(fnmatch.fnmatchcase(n, pattern) for n in names) and \
-                not any(fnmatch.fnmatchcase(b, pattern) for b in bases):
+        if not any(fnmatch.fnmatchcase(b, pattern) for b in bases) and \
+                not any(fnmatch.fnmatchcase(n, pattern) for n in names):  # the ports first: far fewer
             origin = plan.system.record.signals_origin or plan.system.settings_origin or Origin(str(plan.system.source))
             raise ConfigError(origin, f"the signal pattern '{pattern}' matches no output{_suggest(pattern, bases)}")
 
@@ -636,11 +636,18 @@ def signal_metadata(plan: Plan) -> list[dict[str, str]]:
 
 
 def recorded(plan: Plan) -> np.ndarray:
-    """Indices into V of the recorded signals (the output part), by the [record] patterns."""
-    patterns = plan.system.record.signals
+    """Indices into V of the recorded signals (the output part), by the [record] patterns: a signal whose name
+    or whose port ("comp.port") matches one (fnmatchcase's rule; a port is matched once for all its elements)."""
+    import re
+
+    patterns = [re.compile(fnmatch.translate(p)).match for p in plan.system.record.signals]
+    ports: dict[str, bool] = {}
     keep = []
     for i, (name, ref) in enumerate(zip(plan.signal_names, plan.signals)):
         base = f"{ref.component}.{ref.port}"
-        if any(fnmatch.fnmatchcase(name, p) or fnmatch.fnmatchcase(base, p) for p in patterns):
+        port = ports.get(base)
+        if port is None:
+            port = ports[base] = any(m(base) for m in patterns)
+        if port or any(m(name) for m in patterns):
             keep.append(i)
     return np.array(keep, dtype=np.intp)

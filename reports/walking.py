@@ -16,10 +16,15 @@ from ..models.robot import talos
 
 
 def _find(columns: list[str], ports: tuple[str, ...]) -> str | None:
+    """The first component (in column order) with a column starting with "comp.port" for every port."""
+    components = []
     for c in columns:
         m = re.match(r"^([A-Za-z_][A-Za-z0-9_]*)\.", c)
-        if m and all(any(col.startswith(f"{m.group(1)}.{p}") for col in columns) for p in ports):
-            return m.group(1)
+        if m and m.group(1) not in components:
+            components.append(m.group(1))
+    for comp in components:  # each component once, not once per column
+        if all(any(col.startswith(f"{comp}.{p}") for col in columns) for p in ports):
+            return comp
     return None
 
 
