@@ -49,6 +49,10 @@ def test_the_recording_written_after_the_run_is_the_step_loops(tmp_path):
 
 
 def test_cosot_run_imports_no_rerun_and_no_pinocchio(tmp_path):
+    """With its FMUs up to date, `cosot run` imports neither rerun nor pinocchio (nor pandas). The build comes
+    first: a source changed since the last build makes the run rebuild, and a build imports models/."""
+    subprocess.run([sys.executable, "-m", "cosot.orchestrator.cli", "build", "pg", "stabilizer", "sot", "robot"],
+                   check=True, capture_output=True)
     out = tmp_path / "run"
     code = ("import sys; from cosot.orchestrator.cli import main; "
             f"status = main(['run', {str(CONFIGS / 'stand.toml')!r}, '--out', {str(out)!r}, '--stop-time', '0.3']); "
