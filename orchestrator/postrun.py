@@ -54,7 +54,10 @@ def finish_run_folder(folder: Path, result, plan=None, *, rerun: bool = True,
     if led is not None:  # a walk led by the hand (paper 001 VI-B): reports/led_walk.py
         summary["led_walk"] = led
     rid = summary.setdefault("recording_id", recording_id(summary.get("system", "cosot")))
-    write_summary(folder, summary)
+    try:
+        write_summary(folder, summary)
+    except OSError:  # the folder turned unwritable since the run ended: its summary.json is the run's own
+        return None, []
     if plan is not None:
         from .graph import to_dot
 

@@ -292,6 +292,26 @@ def test_a_folder_that_turns_unwritable_keeps_its_traces_and_summary(fault_fmu, 
     assert n >= 3 * 64 and n % 64 == 0
 
 
+def test_a_folder_that_turns_unwritable_after_the_run_skips_the_post_run(fault_fmu, tmp_path):
+    """The folder may turn unwritable between the run's end and its post-run steps (the walking figures,
+    the reports): those are skipped without a traceback, and summary.json stays the run's own."""
+    from cosot.orchestrator.api import load_system
+    from cosot.orchestrator.postrun import finish_run_folder
+
+    out = tmp_path / "run"
+    result = load_system(write_config(tmp_path, fault_fmu, "none", stop=0.5)).run(out, reports="none")
+    assert result.status == "ok", result.error
+    before = (out / "summary.json").read_bytes()
+    if not _freeze(out, True):
+        pytest.skip("cannot make a folder unwritable here")
+    try:
+        assert finish_run_folder(out, result, mode="background") == (None, [])
+    finally:
+        _freeze(out, False)
+    assert (out / "summary.json").read_bytes() == before
+    assert not list(out.glob(".*.tmp"))
+
+
 # ------------------------------------------------------------------ CSV
 
 
