@@ -228,8 +228,9 @@ def _load_units(system: System, build_root: Path, unzip_dirs: list[str], kept=No
             raise ConfigError(comp.origin, f"component '{comp.name}': {exc}") from None
         if kept is not None and reused is None:  # the kept FMUs own its private folder from now on
             kept.add(comp.name, path, md, unzipdir, slave, unzip_dirs)
-        unit = Unit(comp=comp, slave=slave, ports=ports, step_multiple_of=step_multiple_of(unzipdir),
-                    fall_indicator=cosot_annotation(unzipdir, "FallIndicator", "output"))
+        annotations = cosot_annotations(unzipdir)
+        unit = Unit(comp=comp, slave=slave, ports=ports, step_multiple_of=annotations.get("StepMultipleOf"),
+                    fall_indicator=annotations.get("FallIndicator"))
         unit.out_ports = by_kind([p for p in ports.values() if p.causality == "output" and p.kind.carried])
         _feedthrough(unit, md)
         units.append(unit)
@@ -242,27 +243,29 @@ def by_kind(ports: list[Port]) -> list[Port]:
     return sorted(ports, key=lambda p: p.kind.code)
 
 
-def step_multiple_of(unzipdir: str) -> str | None:
-    """The parameter a cosot FMU says every communication step must be a whole multiple of (its vendor
-    annotation ``StepMultipleOf``), or None."""
-    return cosot_annotation(unzipdir, "StepMultipleOf", "parameter")
+ANNOTATIONS = {"StepMultipleOf": "parameter", "FallIndicator": "output"}
+"""cosot's vendor annotations the orchestrator reads: element -> the attribute naming a variable."""
 
 
-def cosot_annotation(unzipdir: str, name: str, attribute: str) -> str | None:
-    """``attribute`` of cosot's vendor annotation ``name`` in an FMU's model description (FMI 2.0
-    VendorAnnotations/Tool[@name='cosot'], FMI 3.0 Annotations/Annotation[@type='cosot']), or None."""
+def cosot_annotations(unzipdir: str) -> dict[str, str]:
+    """The variables a cosot FMU names in its vendor annotations (FMI 2.0 VendorAnnotations/Tool[@name='cosot'],
+    FMI 3.0 Annotations/Annotation[@type='cosot']), by element of :data:`ANNOTATIONS`: ``StepMultipleOf``, the
+    parameter every communication step must be a whole multiple of; ``FallIndicator``, the output that is
+    >= 0.5 once the robot has fallen. {} for an FMU with none."""
     import xml.etree.ElementTree as ET
 
     try:
         root = ET.parse(Path(unzipdir) / "modelDescription.xml").getroot()  # checked: no DOCTYPE, size bounded
     except (OSError, ET.ParseError):
-        return None
+        return {}
+    found: dict[str, str] = {}
     for tool in [*root.findall("VendorAnnotations/Tool[@name='cosot']"),
                  *root.findall("Annotations/Annotation[@type='cosot']")]:
-        el = tool.find(f".//{name}")  # FMI 2.0 nests them in one element (a Tool holds one)
-        if el is not None and el.get(attribute):
-            return el.get(attribute)
-    return None
+        for name, attribute in ANNOTATIONS.items():
+            el = tool.find(f".//{name}")  # FMI 2.0 nests them in one element (a Tool holds one)
+            if name not in found and el is not None and el.get(attribute):
+                found[name] = el.get(attribute)
+    return found
 
 
 def _check_step_multiples(units: list[Unit], macro_step: float) -> None:

@@ -35,6 +35,7 @@ def finish_run_folder(folder: Path, result, plan=None, *, rerun: bool = True,
     """The post-run steps; (the background process or None, the files it writes)."""
     from ..reports.background import start
     from ..reports.interaction import interaction_figures
+    from ..reports.led_walk import led_walk_figures
     from ..reports.scene import scene_components
     from ..reports.walking import walking_figures
 
@@ -48,8 +49,6 @@ def finish_run_folder(folder: Path, result, plan=None, *, rerun: bool = True,
     interaction = interaction_figures(result.time, result.traces) if len(result.time) else None
     if interaction is not None:
         summary["interaction"] = interaction
-    from ..reports.led_walk import led_walk_figures
-
     led = led_walk_figures(result.time, result.traces) if len(result.time) else None
     if led is not None:  # a walk led by the hand (paper 001 VI-B): reports/led_walk.py
         summary["led_walk"] = led

@@ -21,26 +21,10 @@ start. Figures:
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 
-
-def _component_with(traces, port: str, size: int) -> str | None:
-    for name in traces:
-        m = re.match(rf"^([A-Za-z_][A-Za-z0-9_]*)\.{port}\[1\]$", name)
-        if m and all(f"{m.group(1)}.{port}[{i}]" in traces for i in range(1, size + 1)):
-            return m.group(1)
-    return None
-
-
-def _vec(traces, comp: str, port: str, first: int, last: int) -> np.ndarray:
-    return np.column_stack([np.asarray(traces[f"{comp}.{port}[{i}]"], float) for i in range(first, last + 1)])
-
-
-def _yaw(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q.T
-    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+from .interaction import component_with, vector
+from .walking import _yaw
 
 
 def _in_heading(pose: np.ndarray, point: np.ndarray) -> tuple[np.ndarray, float]:
@@ -53,20 +37,20 @@ def _in_heading(pose: np.ndarray, point: np.ndarray) -> tuple[np.ndarray, float]
 
 def led_walk_figures(time: np.ndarray, traces: dict[str, np.ndarray]) -> dict | None:
     """The figures above, or None for a run that is not a led walk."""
-    person = _component_with(traces, "hand_pose", 7)
-    robot = _component_with(traces, "base_pose", 7)
+    person = component_with(traces, "hand_pose", 7)
+    robot = component_with(traces, "base_pose", 7)
     if person is None or robot is None or len(time) < 2:
         return None
-    sides = [s for s in ("left", "right") if _component_with(traces, f"{s}_hand_pose", 7) == robot
-             and _component_with(traces, f"{s}_wrist_wrench", 6) == robot]
+    sides = [s for s in ("left", "right") if component_with(traces, f"{s}_hand_pose", 7) == robot
+             and component_with(traces, f"{s}_wrist_wrench", 6) == robot]
     if not sides:
         return None
-    hand = _vec(traces, person, "hand_pose", 1, 7)
-    robot_hands = {s: _vec(traces, robot, f"{s}_hand_pose", 1, 7) for s in sides}
+    hand = vector(traces, person, "hand_pose", 1, 7)
+    robot_hands = {s: vector(traces, robot, f"{s}_hand_pose", 1, 7) for s in sides}
     side = min(sides, key=lambda s: np.linalg.norm(robot_hands[s][0, 0:3] - hand[0, 0:3]))
-    force = np.linalg.norm(_vec(traces, robot, f"{side}_wrist_wrench", 1, 3), axis=1)
+    force = np.linalg.norm(vector(traces, robot, f"{side}_wrist_wrench", 1, 3), axis=1)
     error = np.linalg.norm(robot_hands[side][:, 0:3] - hand[:, 0:3], axis=1)
-    base = _vec(traces, robot, "base_pose", 1, 7)
+    base = vector(traces, robot, "base_pose", 1, 7)
     start, yaw0 = _in_heading(hand[0], base[0, 0:2])
     end, yaw1 = _in_heading(hand[-1], base[-1, 0:2])
     base_yaw = _yaw(base[:, 3:7])
@@ -86,14 +70,14 @@ def led_walk_figures(time: np.ndarray, traces: dict[str, np.ndarray]) -> dict | 
 
 
 def _decisions(traces) -> dict:
-    decider = _component_with(traces, "next_footprint", 3)
+    decider = component_with(traces, "next_footprint", 3)
     pg = next((n.split(".")[0] for n in traces if n.endswith(".modification_status")), None)
     if decider is None or pg is None or f"{decider}.step_request" not in traces:
         return {}
     request = np.asarray(traces[f"{decider}.step_request"]) > 0.5
     ticks = np.flatnonzero(request & ~np.r_[False, request[:-1]])
     status = np.asarray(traces[f"{pg}.modification_status"])
-    footprint = _vec(traces, decider, "next_footprint", 1, 3)[ticks]
+    footprint = vector(traces, decider, "next_footprint", 1, 3)[ticks]
     after = status[np.minimum(ticks + 2, len(status) - 1)]   # the generator reads the request a tick later
     width = abs(footprint[0, 1]) if len(ticks) else 0.0
     spot = (np.abs(footprint[:, 0]) < 0.01) & (np.abs(np.abs(footprint[:, 1]) - width) < 0.01) & \
