@@ -52,6 +52,8 @@ class Reference:
         self.bias = None
         self.last = None
         self.vel = [np.zeros(6), np.zeros(6)]
+        self.com_last = np.zeros(2)
+        self.com_vel = np.zeros(2)
 
     def outputs(self, u: dict) -> dict:
         lift = np.r_[0, 0, self.dz / 2, 0, 0, 0, 0]
@@ -73,7 +75,14 @@ class Reference:
         df_des = (2 * self._alpha(u) - 1) * (fl + fr)
         rate = -p["force_difference_gain"] * w * (df_des - (fl - fr)) - self.dz / p["force_difference_time"]
         self.dz = float(np.clip(self.dz + h * rate, -p["force_difference_max"], p["force_difference_max"]))
-        e = u["zmp"] - u["zmp_ref"]
+        started = self.bias is not None
+        com = u["com"][:2]
+        rate = (com - self.com_last) / h if started else np.zeros(2)
+        self.com_vel = self.com_vel + h / (p["com_velocity_time"] + h) * (rate - self.com_vel)
+        self.com_last = com.copy()
+        omega = np.sqrt(9.81 / p["com_height"])
+        xi_error = com + self.com_vel / omega - (u["com_ref"][:2] + u["com_vel_ref"][:2] / omega)
+        e = u["zmp"] - u["zmp_ref"] - (p["dcm_gain"] * xi_error if started else 0.0)
         if self.bias is None:
             self.bias = e.copy()
         rate = p["com_admittance"] * (e - self.bias) - self.dc / p["com_offset_time"]
@@ -96,7 +105,7 @@ def test_fmu_equals_the_equations(fmus, version):
     rng = np.random.default_rng(11)
     params = {"force_difference_gain": 4e-3, "force_difference_time": 0.3, "force_difference_max": 0.01,
               "min_force": 40.0, "com_admittance": 6.0, "com_offset_time": 0.08, "com_offset_max": 0.02,
-              "zmp_bias_time": 1.5}
+              "zmp_bias_time": 1.5, "dcm_gain": 0.8, "com_height": 0.9, "com_velocity_time": 0.03}
     assert set(params) == {p.name for p in desc.parameters}
     ref = Reference(params)
     inst = Instance(fmus.fmi2 if version == 2 else fmus.fmi3)
@@ -110,7 +119,7 @@ def test_fmu_equals_the_equations(fmus, version):
             right[0] += 1e-3
             u = {"com_ref": rng.normal(scale=0.1, size=3), "com_vel_ref": rng.normal(scale=0.1, size=3),
                  "zmp_ref": rng.normal(scale=0.08, size=2), "left_foot_ref": left.copy(), "right_foot_ref": right.copy(),
-                 "zmp": rng.normal(scale=0.08, size=2),
+                 "zmp": rng.normal(scale=0.08, size=2), "com": rng.normal(scale=0.05, size=3),
                  "left_foot_wrench": np.r_[rng.normal(size=2), rng.uniform(0, 900), rng.normal(size=3)],
                  "right_foot_wrench": np.r_[rng.normal(size=2), rng.uniform(0, 900), rng.normal(size=3)]}
             assert set(u) == {p.name for p in desc.inputs}
@@ -172,6 +181,30 @@ def test_zmp_feedback_ignores_a_constant_offset_and_follows_a_change(fmus):
         assert inst.get("com_cmd")[0] == pytest.approx(dc[0], abs=1e-15)
     finally:
         inst.free()
+
+
+def test_dcm_feedback_pulls_a_com_ahead_of_its_reference_back(fmus):
+    """The ZMP on its reference, the measured CoM 1 cm ahead of the CoM reference (from rest): the
+    divergent component is 1 cm ahead, the ZMP aimed at is k_xi cm ahead of the reference, the measured
+    ZMP is behind that, so the CoM shift goes back, towards A_c T_c k_xi cm (less what the bias has caught
+    up); with k_xi = 0 nothing moves."""
+    for k in (0.0, 0.5):
+        inst = Instance(fmus.fmi3)
+        inst.initialize(values={"force_difference_gain": 0.0, "dcm_gain": k})
+        try:
+            for _ in range(100):
+                inst.step(H)
+            inst.set("com", [0.01, 0.0, 0.9])
+            for _ in range(200):     # 1 s: the velocity's transient gone (10 T_c), the bias 18 % caught up (T_b 5 s)
+                inst.step(H)
+            dc = inst.get("com_offset")
+            assert dc[1] == pytest.approx(0.0, abs=1e-15)
+            if k == 0.0:
+                assert dc[0] == pytest.approx(0.0, abs=1e-15)
+            else:
+                assert -0.5 * k * 0.01 < dc[0] < -0.7 * 0.5 * k * 0.01   # A_c T_c = 0.5
+        finally:
+            inst.free()
 
 
 def test_feet_twists_are_the_references_velocity(fmus):

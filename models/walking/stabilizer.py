@@ -41,6 +41,22 @@ the reference for good -- which the loop would otherwise amplify into a
 standing drift of 1 / (1 - A_c T_c) times that offset.
 ``com_cmd = com_ref + dc``, ``com_vel_cmd = com_vel_ref + d(dc)/dt``.
 
+**DCM feedback** (``dcm_gain`` k_xi > 0; Englsberger et al., "Three-dimensional bipedal walking
+control based on divergent component of motion", IEEE T-RO 2015; Caron et al., "Stair climbing
+stabilization of the HRP-4 humanoid robot", ICRA 2019). The ZMP error above is taken against
+the ZMP the divergent component of motion asks for, not against the reference itself:
+
+    xi = c + c_dot / omega,   xi_ref = c_ref + c_dot_ref / omega,   omega = sqrt(g / z_c),
+    e = p_m - (p_ref + k_xi (xi - xi_ref))
+
+with c the measured CoM (the robot's ``com``) and c_dot its finite difference over h,
+low-passed over T_v. Without it the law above only damps: a body that leans (the ankles'
+compliance, a push, a footprint that landed short) keeps its ZMP error's sign, the CoM
+shift follows the lean, and the robot falls the way it leans -- what ended most walks that
+were not walk_forward (10 x 0.25 m, 10 x 0.30 m, 10 x -0.20 m, 0.15 m side steps, 0.6 s
+single support). With k_xi the aimed ZMP moves ahead of a divergent component that runs
+ahead, which pulls it back (the LIPM's xi_dot = omega (xi - p)).
+
 **Feet twists** (feed-forward). The SoT's foot tasks are first order
 (``de*/dt = -lambda e + feed-forward``); without the references' velocity a
 swing foot lags its reference by v / lambda (5 cm at 0.5 m/s and lambda = 10).
@@ -62,7 +78,7 @@ import casadi as ca
 
 from .. import entity as el
 from ..entity import CasadiKernel, Entity, Layout, parameter, port
-from ..robot import so3
+from ..robot import so3, talos
 
 IDENTITY = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
 POSE = "position [m] then unit quaternion (w, x, y, z), world frame"
@@ -77,6 +93,7 @@ INPUTS = (
     port("zmp", 2, "m", "measured ZMP (the robot's zmp)"),
     port("left_foot_wrench", 6, "", f"measured left ankle wrench, {WRENCH}", elements=el.WRENCH),
     port("right_foot_wrench", 6, "", f"measured right ankle wrench, {WRENCH}", elements=el.WRENCH),
+    port("com", 3, "m", "measured CoM (the robot's com); unconnected with dcm_gain 0"),
 )
 
 OUTPUTS = (
@@ -103,6 +120,11 @@ PARAMETERS = (
     parameter("com_admittance", 1, "1/s", "A_c: rate of dc per m of ZMP error", 5.0, 0.0, 1e3),
     parameter("com_offset_time", 1, "s", "T_c: time constant of dc (A_c T_c < 1)", 0.1, 1e-3, 1e3),
     parameter("com_offset_max", 1, "m", "dc_max, the largest |dc| per axis", 0.05, 0.0, 1.0),
+    parameter("dcm_gain", 1, "1", "k_xi: the ZMP the CoM shift aims at is p_ref + k_xi (xi - xi_ref), xi the "
+              "measured divergent component of motion (0: p_ref, the measured CoM unused)", 0.0, 0.0, 100.0),
+    parameter("com_height", 1, "m", "z_c of the DCM's omega = sqrt(g / z_c)", talos.WALKING_COM_HEIGHT, 0.1, 10.0),
+    parameter("com_velocity_time", 1, "s", "T_v: time constant of the low-pass of the measured CoM's velocity",
+              0.02, 1e-3, 10.0),
     parameter("zmp_bias_time", 1, "s", "T_b: time constant of the ZMP error's bias estimate (the error "
               "fed back is the error less its low-pass, which starts at the first error)", 5.0, 1e-3, 1e6),
 )
@@ -118,6 +140,8 @@ X = Layout([
     ("last_right_ref", 7, "right_foot_ref at the last step"),
     ("left_vel", 6, "left sole reference twist over the last step"),
     ("right_vel", 6, "right sole reference twist over the last step"),
+    ("com_last", 2, "measured CoM (x, y) at the last step [m]"),
+    ("com_vel", 2, "low-passed measured CoM velocity (x, y) [m/s]"),
     ("started", 1, "1 after the first step"),
 ])
 
@@ -155,12 +179,17 @@ def _step(t, h, x, u, p):
     dz_rate = -ps["force_difference_gain"][0] * both * (df_des - (fl - fr)) - xs["dz"] / ps["force_difference_time"][0]
     dz = _clamp(xs["dz"] + h * dz_rate, ps["force_difference_max"][0])
     started = xs["started"][0] > 0.5
-    error = us["zmp"] - us["zmp_ref"]
+    com = us["com"][0:2]
+    rate = ca.if_else(started, (com - xs["com_last"]) / ca.fmax(h, 1e-12), ca.DM.zeros(2))
+    com_vel = xs["com_vel"] + h / (ps["com_velocity_time"][0] + h) * (rate - xs["com_vel"])
+    omega = ca.sqrt(talos.GRAVITY / ps["com_height"][0])
+    xi_error = (com + com_vel / omega) - (us["com_ref"][0:2] + us["com_vel_ref"][0:2] / omega)
+    error = us["zmp"] - us["zmp_ref"] - ps["dcm_gain"][0] * ca.if_else(started, xi_error, ca.DM.zeros(2))
     bias = ca.if_else(started, xs["bias"], error)
     dc_rate = ps["com_admittance"][0] * (error - bias) - xs["dc"] / ps["com_offset_time"][0]
     dc = _clamp(xs["dc"] + h * dc_rate, ps["com_offset_max"][0])
     bias = bias + h * (error - bias) / ps["zmp_bias_time"][0]
-    return X.pack(xs, dz=dz, dc=dc, bias=bias, dc_rate=(dc - xs["dc"]) / ca.fmax(h, 1e-12),
+    return X.pack(xs, dz=dz, dc=dc, bias=bias, com_last=com, com_vel=com_vel, dc_rate=(dc - xs["dc"]) / ca.fmax(h, 1e-12),
                   last_left_ref=us["left_foot_ref"], last_right_ref=us["right_foot_ref"],
                   left_vel=_twist(xs["last_left_ref"], us["left_foot_ref"], h, started),
                   right_vel=_twist(xs["last_right_ref"], us["right_foot_ref"], h, started),
