@@ -1,4 +1,4 @@
-"""configs/lead_forward.toml (the walk led by the hand): its step loop against the bare physics of the
+"""configs/follow_human.toml (the walk led by the hand): its step loop against the bare physics of the
 same run (issue 13's target for the led walk: <= 1.3x).
 
 The baseline is bench_command.py's: the plant's MJCF (resources/talos/talos.xml of the robot FMU, visual
@@ -22,7 +22,7 @@ from machine import describe  # noqa: E402
 
 from cosot.orchestrator.api import build_root, load_system  # noqa: E402
 
-CONFIG = Path(__file__).resolve().parent.parent / "configs" / "lead_forward.toml"
+CONFIG = Path(__file__).resolve().parent.parent / "configs" / "follow_human.toml"
 REPEAT = 3
 
 
@@ -45,7 +45,7 @@ def main() -> int:
     best = min(loops, key=lambda s: s["wall_time_loop"])
     loop = best["wall_time_loop"]
     print(f"bare physics: raw mj_step over {seconds:g} s simulated: {base:.3f} s")
-    print(f"lead_forward step loop: {loop:.3f} s = {loop / base:.2f}x the bare physics (target <= 1.3x)")
+    print(f"follow_human step loop: {loop:.3f} s = {loop / base:.2f}x the bare physics (target <= 1.3x)")
     for name, t in sorted(best["wall_time_per_component"].items(), key=lambda kv: -kv[1]):
         print(f"    {name:12s} {t:7.3f} s  {t / base:5.2f}x")
     print(f"    {'master':12s} {best['wall_time_master']:7.3f} s  {best['wall_time_master'] / base:5.2f}x")

@@ -45,7 +45,7 @@ FMPY_FAILS = {  # config -> the FMU error of FMPy's first step (zeros on every c
     "stand": "output 'base_pose_des[1]' is not finite (-nan).",  # the SoT: zero foot quaternions
     "walk_forward": "output 'base_pose_des[1]' is not finite (-nan).",
     "step_change": "output 'base_pose_des[1]' is not finite (-nan).",
-    "lead_forward": "output 'pose[1]' is not finite (-nan).",  # the grip: a zero hand quaternion
+    "follow_human": "output 'pose[1]' is not finite (-nan).",  # the grip: a zero hand quaternion
 }
 SHORT = 0.5  # [s], the other tools' runs
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -175,7 +175,7 @@ def test_fmpy_feeds_zeros_at_its_first_step(exports, tmp_path, monkeypatch):
 
     hand_admittance: the coupling's first wrench in FMPy is that of a leader and follower at the origin,
     -K rest (the spring's rest offset), where cosot's is 0 (the leader starts at that offset); the follower
-    then moves. The walking configs with the robot: the SoT's (or lead_forward's grip's) first doStep gets
+    then moves. The walking configs with the robot: the SoT's (or follow_human's grip's) first doStep gets
     zero quaternions and fails (FMPY_FAILS)."""
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # FMPy leaves its extractions when a step fails
     theirs = run_fmpy(exports["hand_admittance", 2][0], SHORT, 0.005)

@@ -7,7 +7,7 @@ tests/test_walking_suite.py checks that the committed files are what this writes
 
 The plans: footprints relative to the support foot (x, y, theta), the first step the right foot's
 (:mod:`.parsecmd`). The generator's queue holds 16 footprints (``pg`` NQ), so a plan here has 16 at
-most; a longer walk needs footprints fed while it walks (the on-line decision of configs/lead_forward.toml).
+most; a longer walk needs footprints fed while it walks (the on-line decision of configs/follow_human.toml).
 """
 
 from __future__ import annotations
