@@ -121,3 +121,27 @@ def test_standing_still_the_person_gets_steps_on_the_spot(led):
         contact = result[f"robot.contacts[{1 if side == 'left' else 2}]"] > 0.5
         xy = np.column_stack([result[f"robot.{side}_foot_pose[{k}]"] for k in (1, 2)])[late & contact]
         assert np.max(np.linalg.norm(xy - xy.mean(axis=0), axis=1)) < 0.01, side
+
+
+def test_every_landing_is_where_it_was_decided_and_the_error_does_not_grow(led):
+    """Bounded drift: each decided footprint, put in the world from the measured support foot at the decision,
+    against where the swing foot stands at the next decision (it has landed): within 10 mm for all the lead's
+    steps (measured: 8.6 mm at most, 6 mm typical), and no larger over the last ten than over the first ten."""
+    result, _ = led
+    t = result.time
+    feet = {side: np.column_stack([result[f"robot.{side}_foot_pose[{k}]"] for k in range(1, 8)])
+            for side in ("left", "right")}
+    request = np.nonzero(result["footsteps.step_request"] > 0.5)[0]
+    errors = []
+    for n, i in enumerate(request[:-1]):
+        left_support = result["pg.support_phase"][i] < 1.5
+        support, swing = (feet["left"], feet["right"]) if left_support else (feet["right"], feet["left"])
+        w, x, y, z = support[i, 3:]
+        yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        step = np.array([result[f"footsteps.next_footprint[{k}]"][i] for k in (1, 2)])
+        target = support[i, :2] + np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]) @ step
+        errors.append(np.linalg.norm(swing[request[n + 1], :2] - target))
+    errors = np.array(errors)
+    assert len(errors) >= 40 and t[request[-1]] > 40.0
+    assert errors.max() < 0.010, errors.max()
+    assert errors[-10:].max() <= errors[:10].max() + 0.002, (errors[:10], errors[-10:])
