@@ -2,7 +2,7 @@
 
 The person's hand holds the robot's gripper through the plant's weld; nothing feeds the force in. The
 person leads forward, sideways, around a turn and backward, then stands. The bounds are issue 13's for
-follow_human; its ZMP tracking (31 / 38 mm RMS against 20 mm) is the walking controller's (issue 12) and
+follow_human; its ZMP tracking (34 / 38 mm RMS against 20 mm) is the walking controller's (issue 12) and
 not asserted here.
 """
 
@@ -54,7 +54,7 @@ def test_the_person_leads_the_robot_through_fig_5_without_a_fall(led):
 
 
 def test_the_pull_stays_gentle(led):
-    """Issue 13's bounds for a led walk: wrist force <= 50 N peak and <= 15 N RMS (measured 46.8 N, 9.9 N)."""
+    """Issue 13's bounds for a led walk: wrist force <= 50 N peak and <= 15 N RMS (measured 42.0 N, 10.1 N)."""
     figures = led[1]["led_walk"]
     assert figures["led_hand"] == "right"
     assert figures["wrist_force_peak"] <= 50.0, figures

@@ -54,27 +54,25 @@ class Reference:
         self.vel = [np.zeros(6), np.zeros(6)]
         self.com_last = np.zeros(2)
         self.com_vel = np.zeros(2)
+        self.aim = np.zeros(2)
 
     def outputs(self, u: dict) -> dict:
         lift = np.r_[0, 0, self.dz / 2, 0, 0, 0, 0]
         return {"com_cmd": u["com_ref"] + np.r_[self.dc, 0], "com_vel_cmd": u["com_vel_ref"] + np.r_[self.dc_rate, 0],
                 "left_foot_cmd": u["left_foot_ref"] + lift, "right_foot_cmd": u["right_foot_ref"] - lift,
                 "left_foot_vel_cmd": self.vel[0], "right_foot_vel_cmd": self.vel[1], "com_offset": self.dc,
-                "height_difference": np.r_[self.dz], "left_share": np.r_[self._alpha(u)]}
+                "height_difference": np.r_[self.dz], "left_share": np.r_[self._alpha(u, self.p["dcm_share"] * self.aim)]}
 
     @staticmethod
-    def _alpha(u):
+    def _alpha(u, aim=(0.0, 0.0)):
         pl, pr = u["left_foot_ref"][:2], u["right_foot_ref"][:2]
-        return float(np.clip(np.dot(u["zmp_ref"] - pr, pl - pr) / np.dot(pl - pr, pl - pr), 0, 1))
+        return float(np.clip(np.dot(u["zmp_ref"] + aim - pr, pl - pr) / np.dot(pl - pr, pl - pr), 0, 1))
 
     def step(self, u: dict, h: float) -> None:
         p = self.p
         fl, fr = u["left_foot_wrench"][2], u["right_foot_wrench"][2]
         load = lambda f: np.clip((f - p["min_force"]) / p["min_force"], 0, 1)
         w = min(load(fl), load(fr))
-        df_des = (2 * self._alpha(u) - 1) * (fl + fr)
-        rate = -p["force_difference_gain"] * w * (df_des - (fl - fr)) - self.dz / p["force_difference_time"]
-        self.dz = float(np.clip(self.dz + h * rate, -p["force_difference_max"], p["force_difference_max"]))
         started = self.bias is not None
         com = u["com"][:2]
         rate = (com - self.com_last) / h if started else np.zeros(2)
@@ -82,7 +80,11 @@ class Reference:
         self.com_last = com.copy()
         omega = np.sqrt(9.81 / p["com_height"])
         xi_error = com + self.com_vel / omega - (u["com_ref"][:2] + u["com_vel_ref"][:2] / omega)
-        e = u["zmp"] - u["zmp_ref"] - (p["dcm_gain"] * xi_error if started else 0.0)
+        self.aim = p["dcm_gain"] * xi_error if started else np.zeros(2)
+        df_des = (2 * self._alpha(u, p["dcm_share"] * self.aim) - 1) * (fl + fr)
+        rate = -p["force_difference_gain"] * w * (df_des - (fl - fr)) - self.dz / p["force_difference_time"]
+        self.dz = float(np.clip(self.dz + h * rate, -p["force_difference_max"], p["force_difference_max"]))
+        e = u["zmp"] - u["zmp_ref"] - self.aim
         if self.bias is None:
             self.bias = e.copy()
         rate = p["com_admittance"] * (e - self.bias) - self.dc / p["com_offset_time"]
@@ -105,7 +107,7 @@ def test_fmu_equals_the_equations(fmus, version):
     rng = np.random.default_rng(11)
     params = {"force_difference_gain": 4e-3, "force_difference_time": 0.3, "force_difference_max": 0.01,
               "min_force": 40.0, "com_admittance": 6.0, "com_offset_time": 0.08, "com_offset_max": 0.02,
-              "zmp_bias_time": 1.5, "dcm_gain": 0.8, "com_height": 0.9, "com_velocity_time": 0.03}
+              "zmp_bias_time": 1.5, "dcm_gain": 0.8, "com_height": 0.9, "com_velocity_time": 0.03, "dcm_share": 0.7}
     assert set(params) == {p.name for p in desc.parameters}
     ref = Reference(params)
     inst = Instance(fmus.fmi2 if version == 2 else fmus.fmi3)
@@ -203,6 +205,33 @@ def test_dcm_feedback_pulls_a_com_ahead_of_its_reference_back(fmus):
                 assert dc[0] == pytest.approx(0.0, abs=1e-15)
             else:
                 assert -0.5 * k * 0.01 < dc[0] < -0.7 * 0.5 * k * 0.01   # A_c T_c = 0.5
+        finally:
+            inst.free()
+
+
+def test_dcm_share_presses_the_sole_the_robot_leans_onto(fmus):
+    """Both soles carrying the same weight, the ZMP reference between them, the measured CoM 1 cm to the left
+    of its reference: with dcm_share the split aims left of the middle, so the left sole is pressed (dz < 0);
+    without it the split is the plan's, the forces already match it, and dz stays 0."""
+    for share in (0.0, 1.0):
+        inst = Instance(fmus.fmi3)
+        inst.initialize(values={"com_admittance": 0.0, "dcm_gain": 0.5, "dcm_share": share})
+        try:
+            inst.set("left_foot_ref", [0, 0.085, 0, 1, 0, 0, 0])
+            inst.set("right_foot_ref", [0, -0.085, 0, 1, 0, 0, 0])
+            inst.set("left_foot_wrench", [0, 0, 450, 0, 0, 0])
+            inst.set("right_foot_wrench", [0, 0, 450, 0, 0, 0])
+            for _ in range(20):
+                inst.step(H)
+            inst.set("com", [0.0, 0.01, 0.9])
+            for _ in range(100):                               # 0.5 s: the CoM velocity's transient gone (0.8^100)
+                inst.step(H)
+            if share == 0.0:
+                assert inst.get("height_difference")[0] == 0.0 and inst.get("left_share")[0] == 0.5
+            else:
+                # xi - xi_ref = 1 cm: the aim 5 mm left, alpha = 0.5 + 0.005 / 0.17
+                assert inst.get("left_share")[0] == pytest.approx(0.5 + 0.005 / 0.17, rel=1e-6)
+                assert inst.get("height_difference")[0] < -1e-4
         finally:
             inst.free()
 

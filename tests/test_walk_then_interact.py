@@ -44,7 +44,7 @@ def test_no_fall_and_talos_walks_to_the_place_and_stops(run):
 @pytest.mark.parametrize("at", [PUSH, REMOVE], ids=["push", "removal"])
 def test_the_higher_priority_tasks_keep_their_errors_through_the_switch(run, at):
     """Levels 1-4 of the walking stack (feet, CoM, waist) above the hand: their largest error over 0.3 s after
-    the switch exceeds the largest over 0.1 s before by 1 mm at most (measured: 0.005 mm and 0)."""
+    the switch exceeds the largest over 0.1 s before by 1 mm at most (measured: 0.004 mm and 0)."""
     result, _ = run
     t = result.time
     errors = np.column_stack([result[f"sot.task_errors[{k}]"] for k in (1, 2, 3, 4)])
@@ -56,7 +56,7 @@ def test_the_higher_priority_tasks_keep_their_errors_through_the_switch(run, at)
 
 
 def test_while_the_hand_is_held_the_pull_stays_gentle(run):
-    """follow_human's bounds between the take and the let-go: <= 50 N peak, <= 15 N RMS (46.9 N, 11.3 N)."""
+    """follow_human's bounds between the take and the let-go: <= 50 N peak, <= 15 N RMS (47.2 N, 11.5 N)."""
     result, _ = run
     held = _window(result.time, TAKE, LET_GO)
     force = np.linalg.norm(np.column_stack([result[f"robot.right_wrist_wrench[{k}]"] for k in (1, 2, 3)]), axis=1)

@@ -1,8 +1,8 @@
 """The walking suite (configs/suite, issue 12): walk_forward's loop on other plans and under pushes, every part a
-real FMU, Talos in MuJoCo. What holds today is asserted: no fall and every planned step taken, on every row but
-the two sideways standing pushes, which still fall (strict xfail: a fix makes them fail here, to be moved over).
-The issue's tighter bounds (ZMP RMS <= 15 mm, max <= 50 mm, footprints <= 10 mm) are not met yet; each row prints
-its figures (pytest -s) for the closing note and the validation report."""
+real FMU, Talos in MuJoCo. What holds today is asserted: no fall and every planned step taken on every row, and
+a standing robot pushed keeps its feet where they are. The issue's tighter bounds (ZMP RMS <= 15 mm, max <= 50 mm,
+footprints <= 10 mm, the sway settled to 2 mm in 2 s) are not met yet; each row prints its figures (pytest -s) for
+the closing note and the validation report."""
 
 from __future__ import annotations
 
@@ -15,13 +15,6 @@ from cosot.orchestrator.api import load_system
 from cosot.reports.walking import walking_figures
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
-
-FALLS = {
-    "push_stand_090": "200 N sideways standing: the ankles and the CoM shift are not enough, and no step is taken "
-                      "(the on-line footstep modification is not wired to a capture point yet)",
-    "push_stand_270": "200 N sideways standing: as push_stand_090",
-}
-
 
 def test_the_suite_files_are_what_the_generator_writes():
     """configs/suite holds exactly the generated rows: regenerate with python -m cosot.models.walking.suite
@@ -48,8 +41,7 @@ def test_the_rows_differ_from_their_source_only_where_they_say():
         assert len(system.events) == len(source.events) + (2 if row.push else 0)
 
 
-@pytest.mark.parametrize("row", [pytest.param(r, id=r.name, marks=pytest.mark.xfail(strict=True, reason=FALLS[r.name]))
-                                 if r.name in FALLS else pytest.param(r, id=r.name) for r in ROWS])
+@pytest.mark.parametrize("row", ROWS, ids=[r.name for r in ROWS])
 def test_the_row_walks_without_falling(row):
     result = load_system(CONFIGS / "suite" / f"{row.name}.toml").run()
     assert result.status == "ok", result.error

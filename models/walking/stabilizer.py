@@ -122,6 +122,8 @@ PARAMETERS = (
     parameter("com_offset_max", 1, "m", "dc_max, the largest |dc| per axis", 0.05, 0.0, 1.0),
     parameter("dcm_gain", 1, "1", "k_xi: the ZMP the CoM shift aims at is p_ref + k_xi (xi - xi_ref), xi the "
               "measured divergent component of motion (0: p_ref, the measured CoM unused)", 0.0, 0.0, 100.0),
+    parameter("dcm_share", 1, "1", "1: the force difference control splits the weight by the aimed ZMP "
+              "p_ref + k_xi (xi - xi_ref), 0: by p_ref", 0.0, 0.0, 1.0),
     parameter("com_height", 1, "m", "z_c of the DCM's omega = sqrt(g / z_c)", talos.WALKING_COM_HEIGHT, 0.1, 10.0),
     parameter("com_velocity_time", 1, "s", "T_v: time constant of the low-pass of the measured CoM's velocity",
               0.02, 1e-3, 10.0),
@@ -142,6 +144,7 @@ X = Layout([
     ("right_vel", 6, "right sole reference twist over the last step"),
     ("com_last", 2, "measured CoM (x, y) at the last step [m]"),
     ("com_vel", 2, "low-passed measured CoM velocity (x, y) [m/s]"),
+    ("aim", 2, "k_xi (xi - xi_ref): the aimed ZMP's offset from the reference at the last step [m]"),
     ("started", 1, "1 after the first step"),
 ])
 
@@ -174,22 +177,23 @@ def _step(t, h, x, u, p):
     fmin = ps["min_force"][0]
     fl, fr = us["left_foot_wrench"][2], us["right_foot_wrench"][2]
     both = ca.fmin(_load(fl, fmin), _load(fr, fmin))
-    alpha = left_share(us["zmp_ref"], us["left_foot_ref"], us["right_foot_ref"])
-    df_des = (2 * alpha - 1) * (fl + fr)
-    dz_rate = -ps["force_difference_gain"][0] * both * (df_des - (fl - fr)) - xs["dz"] / ps["force_difference_time"][0]
-    dz = _clamp(xs["dz"] + h * dz_rate, ps["force_difference_max"][0])
     started = xs["started"][0] > 0.5
     com = us["com"][0:2]
     rate = ca.if_else(started, (com - xs["com_last"]) / ca.fmax(h, 1e-12), ca.DM.zeros(2))
     com_vel = xs["com_vel"] + h / (ps["com_velocity_time"][0] + h) * (rate - xs["com_vel"])
     omega = ca.sqrt(talos.GRAVITY / ps["com_height"][0])
     xi_error = (com + com_vel / omega) - (us["com_ref"][0:2] + us["com_vel_ref"][0:2] / omega)
-    error = us["zmp"] - us["zmp_ref"] - ps["dcm_gain"][0] * ca.if_else(started, xi_error, ca.DM.zeros(2))
+    aim = ps["dcm_gain"][0] * ca.if_else(started, xi_error, ca.DM.zeros(2))     # p_d - p_ref
+    alpha = left_share(us["zmp_ref"] + ps["dcm_share"][0] * aim, us["left_foot_ref"], us["right_foot_ref"])
+    df_des = (2 * alpha - 1) * (fl + fr)
+    dz_rate = -ps["force_difference_gain"][0] * both * (df_des - (fl - fr)) - xs["dz"] / ps["force_difference_time"][0]
+    dz = _clamp(xs["dz"] + h * dz_rate, ps["force_difference_max"][0])
+    error = us["zmp"] - us["zmp_ref"] - aim
     bias = ca.if_else(started, xs["bias"], error)
     dc_rate = ps["com_admittance"][0] * (error - bias) - xs["dc"] / ps["com_offset_time"][0]
     dc = _clamp(xs["dc"] + h * dc_rate, ps["com_offset_max"][0])
     bias = bias + h * (error - bias) / ps["zmp_bias_time"][0]
-    return X.pack(xs, dz=dz, dc=dc, bias=bias, com_last=com, com_vel=com_vel, dc_rate=(dc - xs["dc"]) / ca.fmax(h, 1e-12),
+    return X.pack(xs, dz=dz, dc=dc, bias=bias, com_last=com, com_vel=com_vel, aim=aim, dc_rate=(dc - xs["dc"]) / ca.fmax(h, 1e-12),
                   last_left_ref=us["left_foot_ref"], last_right_ref=us["right_foot_ref"],
                   left_vel=_twist(xs["last_left_ref"], us["left_foot_ref"], h, started),
                   right_vel=_twist(xs["last_right_ref"], us["right_foot_ref"], h, started),
@@ -201,7 +205,8 @@ def _output(t, x, u, p):
     com = us["com_ref"] + ca.vertcat(xs["dc"], 0)
     vel = us["com_vel_ref"] + ca.vertcat(xs["dc_rate"], 0)
     lift = ca.vertcat(0, 0, xs["dz"][0] / 2, 0, 0, 0, 0)
-    alpha = left_share(us["zmp_ref"], us["left_foot_ref"], us["right_foot_ref"])
+    alpha = left_share(us["zmp_ref"] + P.view(p)["dcm_share"][0] * xs["aim"], us["left_foot_ref"],
+                       us["right_foot_ref"])
     return ca.vertcat(com, vel, us["left_foot_ref"] + lift, us["right_foot_ref"] - lift, xs["left_vel"],
                       xs["right_vel"], xs["dc"], xs["dz"], alpha)
 
