@@ -59,8 +59,9 @@ DECIMALS = 4
 """the SafeArea's numbers are rounded to this many decimals (0.1 mm, 0.1 mrad) before they are checked and
 written"""
 WALK_STEPS = 20
-QUEUE = 16
-"""footprints the pattern generator's queue holds at the start (models/walking/pg/declaration.py NQ)"""
+QUEUE = 64
+"""footprints the pattern generator's queue holds (models/walking/pg/declaration.py NQ): the size of its
+``initial_footprints`` (3 QUEUE values) and how many a walk queues at the start"""
 
 
 def study_params(box: dict = BOX) -> dict:
@@ -217,7 +218,7 @@ def walk_config(steps: list[tuple[float, float, float]], path: Path) -> Path:
     head, sep, _ = text.partition("# Both footprints enter")
     assert sep, "configs/safe_area/two_steps.toml lost the comment its [[events]] start with"
     first, rest = steps[:QUEUE], steps[QUEUE:]
-    flat = ", ".join(f"{v:.6f}" for fp in first for v in fp)
+    flat = ", ".join(f"{v:.6f}" for fp in first + [(0.0, 0.0, 0.0)] * (QUEUE - len(first)) for v in fp)
     block_start = head.index("initial_footprint_count = 2")
     block_end = head.index('"initial_footprints[6]" = 0.0') + len('"initial_footprints[6]" = 0.0')
     head = head[:block_start] + f"initial_footprint_count = {len(first)}\ninitial_footprints = [{flat}]" + \

@@ -108,3 +108,11 @@ def test_the_safe_area_is_walked_again(tmp_path, seed):
     lefts = footprints[1::2] * [1, -1, -1]                       # mirrored into the right foot's frame
     for fp in np.vstack([rights, lefts]):
         assert analysis.signed_distance(fp[None, :2], polygon)[0] >= 0 and theta[0] <= fp[2] <= theta[1]
+
+
+def test_the_study_knows_the_generator_queue():
+    """orchestrator/safe_area.py may not import models/ (the house's direction): its QUEUE copy of the pattern
+    generator's NQ is held equal here, as the walks it writes fill initial_footprints to 3 NQ values."""
+    from cosot.models.walking.pg.declaration import NQ
+    from cosot.orchestrator import safe_area
+    assert safe_area.QUEUE == NQ

@@ -53,3 +53,7 @@ def test_the_row_walks_without_falling(row):
     assert f["steps_taken"] >= f["steps_planned"]
     if row.standing:
         assert f["worst_footprint_error"] < 0.005          # standing pushed: the feet stay where they are
+    if row.name == "forward_50":
+        # no accumulated drift: 50 steps and every footprint within the 10 mm (measured 8.2 mm; the
+        # error settles at 3-8 mm after the first steps instead of growing with them)
+        assert f["worst_footprint_error"] <= 0.010

@@ -21,7 +21,7 @@ TALOS_SOLE_SIZE = talos.SOLE_SIZE             # [m] sole length and width (the s
 
 # Structural sizes ----------------------------------------------------------------------------
 NSLOT = 7
-NQ = 16              # footprint queue capacity (structural)
+NQ = 64              # footprint queue capacity (structural): a 50-step plan in one parsecmd
 NPREVIEW = 320       # preview horizon in ticks (structural): 1.6 s at 5 ms
 NTABLE = NMOMENTS * (NPREVIEW + 1)
 EPS_T = 1e-7         # [s] tolerance on slot boundaries
