@@ -57,8 +57,8 @@ def test_standing_sinusoid_reach_does_not_fall():
     """Fig. 2-3's sinusoid on the feet, 6 s: the robot stands (no fall, both soles in contact) through both
     infeasible intervals, which are detected. Reported, not asserted: its CoM error (about 2 cm) and the soles'
     creep (several mm) miss the 1 cm and 2 mm of the issue: holding the stretched arm sideways the left
-    shoulder's abduction needs more than its 22.3 N m (the plant clamps it; the controller knows no torque
-    limit)."""
+    shoulder's abduction needs more than its 22.3 N m -- gravity alone reaches 1.08 times it in those
+    postures -- and the plant clamps it."""
     r = load_system(CONFIGS / "free_floating_reach_standing.toml").run(stop_time=6.0)
     assert r.status == "ok", r.error
     assert np.asarray(r["robot.fallen"]).max() == 0.0
