@@ -1,13 +1,14 @@
 """The walking suite (configs/suite, issue 12): walk_forward's loop on other plans and under pushes, every part a
-real FMU, Talos in MuJoCo. What holds today is asserted: no fall and every planned step taken on every row, and
-a standing robot pushed keeps its feet where they are. The issue's tighter bounds (ZMP RMS <= 15 mm, max <= 50 mm,
-footprints <= 10 mm, the sway settled to 2 mm in 2 s) are not met yet; each row prints its figures (pytest -s) for
+real FMU, Talos in MuJoCo. What holds today is asserted: no fall and every planned step taken on every row; a
+standing robot pushed keeps its feet where they are and its sway settles to 2 mm in 2 s. The issue's tighter bounds
+(ZMP RMS <= 15 mm, max <= 50 mm, footprints <= 10 mm) are not met yet. Each row prints its figures (pytest -s) for
 the closing note and the validation report."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cosot.models.walking.suite import ROWS, graph_files
@@ -53,6 +54,12 @@ def test_the_row_walks_without_falling(row):
     assert f["steps_taken"] >= f["steps_planned"]
     if row.standing:
         assert f["worst_footprint_error"] < 0.005          # standing pushed: the feet stay where they are
+        # the sway settles: 2 s after the push the CoM stays within 2 mm of where it stood before it (1.3 mm)
+        at, _, _ = row.push
+        com = np.column_stack([result["robot.com[1]"], result["robot.com[2]"]])
+        before = com[np.searchsorted(result.time, at - 0.1)]
+        after = com[result.time >= at + 0.1 + 2.0]
+        assert np.max(np.linalg.norm(after - before, axis=1)) <= 0.002
     if row.name == "forward_50":
         # no accumulated drift: 50 steps and every footprint within the issue's 10 mm (measured 8.2 mm; the
         # error settles at 3-8 mm after the first steps instead of growing with them)
