@@ -156,6 +156,30 @@ def part_zmp(runs: Runs) -> list[Row]:
     return rows
 
 
+SUITE_BOUNDS = {"zmp_rms": 0.015, "zmp_max_error": 0.050, "footprint": 0.010}
+"""[m] issue 12's bounds for every row of the walking suite (configs/suite): ZMP RMS per axis, largest ZMP
+error, every footprint against its plan."""
+
+
+def part_suite(runs: Runs) -> list[Row]:
+    rows = []
+    for config in sorted((CONFIGS / "suite").glob("*.toml")):
+        r = runs.get(f"suite_{config.stem}", config)
+        w = r.summary["walking"]
+        ok = (not w["fell"] and w["zmp_rms_x"] <= SUITE_BOUNDS["zmp_rms"] and w["zmp_rms_y"] <= SUITE_BOUNDS["zmp_rms"]
+              and w["zmp_max_error"] <= SUITE_BOUNDS["zmp_max_error"]
+              and w["worst_footprint_error"] <= SUITE_BOUNDS["footprint"])
+        rows.append(Row("suite", f"walking suite: {config.stem}", "the real ZMP within about 2 cm of the reference "
+                        "(paper 001 VI-B); cosot's bounds are tighter",
+                        f"ZMP RMS {1e3 * w['zmp_rms_x']:.1f} / {1e3 * w['zmp_rms_y']:.1f} mm, max "
+                        f"{1e3 * w['zmp_max_error']:.0f} mm, worst footprint {1e3 * w['worst_footprint_error']:.1f} mm, "
+                        f"{w['steps_taken']} steps taken, fell: {str(w['fell']).lower()}",
+                        "no fall, RMS <= 15 mm per axis, max <= 50 mm, footprints <= 10 mm", ok, f"suite_{config.stem}",
+                        {k: w[k] for k in ("zmp_rms_x", "zmp_rms_y", "zmp_max_error", "worst_footprint_error",
+                                           "steps_taken", "fell")}))
+    return rows
+
+
 def part_task_switch(runs: Runs) -> list[Row]:
     r = runs.get("task_switch", CONFIGS / "validate" / "task_switch.toml")
     events = r.summary["events"]
@@ -271,7 +295,7 @@ def part_safe_area(runs: Runs) -> list[Row]:
                 {"fell": bool(w.get("fell")), "steps_taken": w.get("steps_taken")})]
 
 
-PARTS = {"fig2": part_fig2, "fig3": part_fig3, "zmp": part_zmp, "task_switch": part_task_switch,
+PARTS = {"suite": part_suite, "fig2": part_fig2, "fig3": part_fig3, "zmp": part_zmp, "task_switch": part_task_switch,
          "priority": part_priority, "admittance": part_admittance, "safe_area": part_safe_area}
 
 
