@@ -52,10 +52,10 @@ the ZMP the divergent component of motion asks for, not against the reference it
 with c the measured CoM (the robot's ``com``) and c_dot its finite difference over h,
 low-passed over T_v. Without it the law above only damps: a body that leans (the ankles'
 compliance, a push, a footprint that landed short) keeps its ZMP error's sign, the CoM
-shift follows the lean, and the robot falls the way it leans -- what ended most walks that
-were not walk_forward (10 x 0.25 m, 10 x 0.30 m, 10 x -0.20 m, 0.15 m side steps, 0.6 s
-single support). With k_xi the aimed ZMP moves ahead of a divergent component that runs
-ahead, which pulls it back (the LIPM's xi_dot = omega (xi - p)).
+shift follows the lean, and nothing brings the CoM back -- a robot pushed at 200 N
+diagonally or sideways while standing fell, and 0.30 m or backward steps ended 5-7 cm off
+their footprints (configs/suite). With k_xi the aimed ZMP moves ahead of a divergent
+component that runs ahead, which pulls it back (the LIPM's xi_dot = omega (xi - p)).
 
 **Feet twists** (feed-forward). The SoT's foot tasks are first order
 (``de*/dt = -lambda e + feed-forward``); without the references' velocity a
@@ -122,8 +122,8 @@ PARAMETERS = (
     parameter("com_offset_max", 1, "m", "dc_max, the largest |dc| per axis", 0.05, 0.0, 1.0),
     parameter("dcm_gain", 1, "1", "k_xi: the ZMP the CoM shift aims at is p_ref + k_xi (xi - xi_ref), xi the "
               "measured divergent component of motion (0: p_ref, the measured CoM unused)", 0.0, 0.0, 100.0),
-    parameter("dcm_share", 1, "1", "1: the force difference control splits the weight by the aimed ZMP "
-              "p_ref + k_xi (xi - xi_ref), 0: by p_ref", 0.0, 0.0, 1.0),
+    parameter("dcm_share", 1, "1", "s: the force difference control splits the weight at p_ref + s k_xi "
+              "(xi - xi_ref) (0: at p_ref, 1: at the aimed ZMP)", 0.0, 0.0, 1.0),
     parameter("com_height", 1, "m", "z_c of the DCM's omega = sqrt(g / z_c)", talos.WALKING_COM_HEIGHT, 0.1, 10.0),
     parameter("com_velocity_time", 1, "s", "T_v: time constant of the low-pass of the measured CoM's velocity",
               0.02, 1e-3, 10.0),
