@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosot.orchestrator.api import load_system
-
 from cosot.models.walking.safe_area import DEFAULT_POLYGON_RIGHT, DEFAULT_THETA_RIGHT
+from cosot.orchestrator.api import load_system
+from cosot.reports.walking import _yaw
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "follow_human.toml"
 STANDS_FROM = 3.0 + 10.0 + 8.0 + 8.0 + 8.0     # [s] the person stands still from here (the config's legs)
@@ -45,8 +45,7 @@ def test_the_person_leads_the_robot_through_fig_5_without_a_fall(led):
         assert moved @ hand / np.linalg.norm(hand) > 0.6 * np.linalg.norm(hand), (what, moved, hand)
 
     def yaw(name):
-        w, x, y, z = (result[f"{name}[{k}]"] for k in (4, 5, 6, 7))
-        return np.unwrap(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+        return np.unwrap(_yaw(np.column_stack([result[f"{name}[{k}]"] for k in (4, 5, 6, 7)])))
     a, b = np.searchsorted(t, 21.0), np.searchsorted(t, 30.0)           # the turn, 21-29 s
     turned_hand, turned_base = yaw("human.hand_pose")[b] - yaw("human.hand_pose")[a], \
         yaw("robot.base_pose")[b] - yaw("robot.base_pose")[a]
@@ -136,8 +135,7 @@ def test_every_landing_is_where_it_was_decided_and_the_error_does_not_grow(led):
     for n, i in enumerate(request[:-1]):
         left_support = result["pg.support_phase"][i] < 1.5
         support, swing = (feet["left"], feet["right"]) if left_support else (feet["right"], feet["left"])
-        w, x, y, z = support[i, 3:]
-        yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        yaw = _yaw(support[i, 3:])
         step = np.array([result[f"footsteps.next_footprint[{k}]"][i] for k in (1, 2)])
         target = support[i, :2] + np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]) @ step
         errors.append(np.linalg.norm(swing[request[n + 1], :2] - target))

@@ -6,8 +6,9 @@ what its name says. ``python -m cosot.models.walking.suite --write configs`` wri
 tests/test_walking_suite.py checks that the committed files are what this writes, and runs every one.
 
 The plans: footprints relative to the support foot (x, y, theta), the first step the right foot's
-(:mod:`.parsecmd`). The generator's queue holds 16 footprints (``pg`` NQ), so a plan here has 16 at
-most; a longer walk needs footprints fed while it walks (the on-line decision of configs/follow_human.toml).
+(:mod:`.parsecmd`). The generator's queue holds 64 footprints (``pg`` NQ); a longer walk needs
+footprints fed while it walks (the on-line decision of configs/follow_human.toml). A row without footprints
+keeps walk_forward's own plan.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ STAND_AFTER = 4.0                         # [s] standing after the last step, pa
 class Row:
     name: str
     what: str
-    footprints: tuple = ()
+    footprints: tuple | None = None       # None: walk_forward's own plan
     single: float = SINGLE
     double: float = DOUBLE
     push: tuple | None = None             # (time [s], force x [N], force y [N]), 0.1 s long
@@ -50,8 +51,6 @@ def _turn(n: int, angle: float) -> tuple:
     return ((0.0, -FEET, angle), (0.0, FEET, angle)) * n
 
 
-WALK_FORWARD = ((0.2, -0.17, 0), (0.2, 0.17, 0)) * 5 + ((0.1, -0.17, 0.15), (0.1, 0.17, 0.15),
-                                                         (0.0, -0.17, 0), (0.0, 0.25, 0), (0.0, -0.17, 0), (0.0, 0.25, 0))
 MIXED = _forward(4, 0.2) + _turn(1, 0.2) + _sideways(1, 0.1) + _forward(4, -0.15) + _turn(1, -0.2) \
     + ((0.0, -FEET, 0.0), (0.0, FEET, 0.0))
 
@@ -73,15 +72,15 @@ ROWS = (
     Row("forward_16", "sixteen 0.20 m steps forward", _forward(16, 0.20)),
     Row("forward_50", "fifty 0.20 m steps forward: a 10 m walk", _forward(50, 0.20)),
     Row("mixed", "forward, a turn, a side step, backward, a turn back, feet together", MIXED),
-    Row("single_support_060", "walk_forward's plan with 0.6 s single supports", WALK_FORWARD, single=0.6),
-    Row("single_support_090", "walk_forward's plan with 0.9 s single supports", WALK_FORWARD, single=0.9),
-    Row("double_support_020", "walk_forward's plan with 0.2 s double supports", WALK_FORWARD, double=0.2),
+    Row("single_support_060", "walk_forward's plan with 0.6 s single supports", single=0.6),
+    Row("single_support_090", "walk_forward's plan with 0.9 s single supports", single=0.9),
+    Row("double_support_020", "walk_forward's plan with 0.2 s double supports", double=0.2),
 ) + tuple(
     Row(f"push_stand_{angle:03d}", f"standing, pushed at the base with 200 N for 0.1 s at {angle} deg (0: +x, 90: +y)",
         push=_push(angle, 200.0, 2.0), standing=True) for angle in (0, 45, 90, 135, 180, 270)
 ) + tuple(
     Row(f"push_walk_{angle:03d}", f"walk_forward pushed with 100 N for 0.1 s at {angle} deg at mid single support "
-        f"({MID_SINGLE:.2f} s)", WALK_FORWARD, push=_push(angle, 100.0, MID_SINGLE)) for angle in (0, 90, 180, 270)
+        f"({MID_SINGLE:.2f} s)", push=_push(angle, 100.0, MID_SINGLE)) for angle in (0, 90, 180, 270)
 )
 
 
@@ -95,27 +94,36 @@ def _stepseq(footprints) -> str:
     return "\n         ".join(lines)
 
 
-def _stop_time(row: Row) -> float:
+def _stop_time(row: Row, steps: int) -> float:
     if row.standing:
         return 6.0
-    return math.ceil(2 * (FIRST + (len(row.footprints) + 1) * (row.single + row.double) + STAND_AFTER)) / 2
+    return math.ceil(2 * (FIRST + (steps + 1) * (row.single + row.double) + STAND_AFTER)) / 2
+
+
+def _plan(walk_forward: str) -> tuple:
+    """walk_forward.toml's :stepseq as footprints (x, y, theta)."""
+    match = re.search(r":stepseq([-0-9.\s]+)", walk_forward)
+    assert match, "walk_forward.toml has no :stepseq"
+    values = [float(v) for v in match.group(1).split()]
+    return tuple(tuple(values[i:i + 3]) for i in range(0, len(values), 3))
 
 
 def graph_text(row: Row, walk_forward: str, stand: str) -> str:
     """The row's graph file: walk_forward's (stand's for a standing push) with its header, name, stop time,
     plan and push changed."""
     base = stand if row.standing else walk_forward
+    footprints = _plan(walk_forward) if row.footprints is None else row.footprints
     body = base[base.index("[system]"):]
     body = re.sub(r'name = "(walk_forward|stand)"', f'name = "{row.name}"', body, count=1)
-    body = re.sub(r"stop_time = [0-9.]+", f"stop_time = {_stop_time(row):g}", body, count=1)
+    body = re.sub(r"stop_time = [0-9.]+", f"stop_time = {_stop_time(row, len(footprints)):g}", body, count=1)
     if not row.standing:
         command = (f'parsecmd = """\n:singlesupporttime {row.single:g} :doublesupporttime {row.double:g} '
-                   f':stepheight 0.05\n:stepseq {_stepseq(row.footprints)}\n"""')
+                   f':stepheight 0.05\n:stepseq {_stepseq(footprints)}\n"""')
         body, n = re.subn(r'parsecmd = """.*?"""', command, body, count=1, flags=re.S)
         assert n == 1, "walk_forward.toml has no parsecmd"
         # the stop request as walk_forward's (13.2 s for its 16 footprints): the queue empties when the last
         # footprint enters the window, 3 steps before the end; the request waits for the step after that
-        stop = FIRST + (len(row.footprints) - 2) * (row.single + row.double) + 0.1
+        stop = FIRST + (len(footprints) - 2) * (row.single + row.double) + 0.1
         body, n = re.subn(r'when = "time >= [0-9.]+ and pg.queue_size < 0.5"',
                           f'when = "time >= {stop:.2f} and pg.queue_size < 0.5"', body, count=1)
         assert n == 1, "walk_forward.toml has no stop event"
