@@ -103,6 +103,24 @@ def test_torque_mode_without_torques_falls(robot):
         inst.free()
 
 
+def test_contact_timeconst_stiffens_the_ground(robot):
+    """Standing on its servos: the soles sink into MuJoCo's soft ground by the weight over the contact's
+    stiffness, whose spring goes as 1 / timeconst^2 (solref), less the depth-dependent impedance of solimp:
+    measured 0.69 mm at the default 0.02 s against 0.08 mm at 0.005 s."""
+    sinks = {}
+    for timeconst in (0.02, 0.005):
+        inst = Instance(robot.fmi3)
+        try:
+            inst.initialize(values={"contact_timeconst": timeconst, "settle_time": 1.0})
+            for _ in range(100):
+                inst.step(0.005)
+            sinks[timeconst] = -min(inst.get("left_foot_pose")[2], inst.get("right_foot_pose")[2])
+            assert inst.get("fallen")[0] == 0.0
+        finally:
+            inst.free()
+    assert sinks[0.02] > 2e-4 and 4.0 < sinks[0.02] / sinks[0.005] < 32.0, sinks
+
+
 def test_hand_coupling_pulls_the_hand(robot):
     """The human's hand welded to the left hand and moved 5 cm forward: the wrist measures the pull."""
     inst = Instance(robot.fmi3)

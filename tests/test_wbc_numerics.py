@@ -249,3 +249,95 @@ def test_the_tick_equals_the_numpy_reference():
         seen_infeasible = max(seen_infeasible, X.view(ours)["infeasible"].max())
         x = ours
     assert len(seen_sides) >= 3 and seen_infeasible == 1.0   # the logic was exercised, not skipped
+
+
+def test_the_standing_tick_equals_the_numpy_reference():
+    """The registered spec's tick (both soles, CoM, both hands) with gravity, the torque limit and the internal
+    wrench removed, against the reference's: the hands' share (torque_scale) is whole at some ticks and cut
+    at others, part-way at one at least; the removal changes the torque, except on one sole."""
+    from cosot.models.robot import talos
+
+    data = K.talos_data()
+    spec = K.talos_spec(data)
+    ent = K.build_entity(data, spec, "st")
+    ref = NumpyWbc(data.model, data.frames, spec)
+    U, X = ent.extra["input_layout"], ent.extra["state_layout"]
+    base = dict(left_hand_relative=1.0, right_hand_relative=1.0, com_relative=1.0, posture_gain=100.0,
+                fric_gain=20.0, posture_compensation=1.0, support_damping=5.0, torque_limit=8.0)
+    p = ent.vector("parameters", internal_forces=1.0, **base)
+    p_off = ent.vector("parameters", internal_forces=0.0, **base)
+    x = np.array(ent.kernel.init(p)).ravel()
+    assert X.view(x)["torque_scale"][0] == 1.0                     # before the first tick: nothing cut
+    rng = np.random.default_rng(21)
+    scales, moved = [], 0.0
+    for k, q in enumerate(random_configurations(data.model, 6, seed=22, spread=0.3)):
+        u = ent.vector("inputs")
+        view = U.view(u)
+        view["base_pose"][:] = talos.base_pose_from_q(q)
+        view["q"][:] = q[7:]
+        view["v"][:] = rng.normal(scale=0.3, size=q.size - 7)
+        view["base_twist"][:] = rng.normal(scale=0.1, size=6)
+        view["left_hand_ref"][:] = rng.normal(scale=0.3 * (k % 3), size=3)
+        view["right_hand_ref"][:] = rng.normal(scale=0.1, size=3)
+        view["left_foot_support"][:] = 1.0
+        view["right_foot_support"][:] = float(k != 2)               # one tick on one sole: nothing internal
+        ours = np.array(ent.kernel.step(0.0, 0.001, x, u, p)).ravel()
+        theirs = ref.step(ent, x, u, p)
+        for name in X.slices:
+            assert _rel(X.view(ours)[name], X.view(theirs)[name]) < TOL, name
+        off = np.array(ent.kernel.step(0.0, 0.001, x, u, p_off)).ravel()
+        change = np.abs(X.view(ours)["tau"] - X.view(off)["tau"]).max()
+        if k == 2:
+            assert change < 1e-9
+        moved = max(moved, change)
+        scales.append(float(X.view(ours)["torque_scale"][0]))
+        x = ours
+    assert any(0.0 < sc < 0.99 for sc in scales) and max(scales) == 1.0 and moved > 1e-3
+
+
+def test_removing_the_internal_wrench_changes_only_the_internal_wrench():
+    """With both soles held (pinocchio's constrained forward dynamics, its own KKT solve), the torque of
+    ``internal_torque`` gives the same accelerations, the same net wrench on the base, and sole wrenches of
+    least Σ|f|² + |m|²/ℓ² (ℓ = INTERNAL_LENGTH) among those with that net wrench."""
+    from cosot.models.wbc.dynamics import INTERNAL_LENGTH, contact_forces, internal_torque
+
+    data = K.talos_data()
+    spec = K.talos_spec(data, tasks=("com",))
+    rob = K._robot(data, spec, "i")
+    dyn = K.Dynamics(rob, cs.SX(1.0), data.model.gravity.linear)
+    on = [cs.SX(1.0), cs.SX(1.0)]
+    model = ctl.build_model(dyn, spec, on, cs.SX(0.0))
+    tau = cs.SX.sym("tau", dyn.n)
+    forces = contact_forces(model.support, dyn.inv_inertia, tau)
+    f = cs.Function("f", [rob.q, rob.v, tau], [forces, internal_torque(model.support, forces, on)])
+    pm, pd = data.model, data.model.createData()
+    frames = [pm.getFrameId(data.frames[key]) for _, key in spec.soles]
+    rng = np.random.default_rng(5)
+    weight = np.tile([1.0] * 3 + [INTERNAL_LENGTH ** 2] * 3, 2)
+    for q in random_configurations(pm, 3, seed=6, spread=0.3):
+        v = rng.normal(scale=0.3, size=pm.nv)
+        t0 = rng.normal(scale=20.0, size=dyn.n)
+        f0, dt = (np.array(o).ravel() for o in f(q, v, t0))
+        pin.computeJointJacobians(pm, pd, q)
+        pin.forwardKinematics(pm, pd, q, v, np.zeros(pm.nv))
+        pin.updateFramePlacements(pm, pd)
+        js = np.vstack([pin.getFrameJacobian(pm, pd, fid, pin.LOCAL_WORLD_ALIGNED) for fid in frames])
+        drift = np.concatenate([np.r_[a.linear, a.angular] for a in
+                                (pin.getFrameClassicalAcceleration(pm, pd, fid, pin.LOCAL_WORLD_ALIGNED)
+                                 for fid in frames)])
+
+        def solve(torque):
+            acc = pin.forwardDynamics(pm, pd, q, v, np.r_[np.zeros(6), torque], js, drift, 0.0)
+            return acc.copy(), pd.lambda_c.copy()
+
+        a0, l0 = solve(t0)
+        a1, l1 = solve(t0 + dt)
+        assert _rel(l0, f0) < 1e-8                       # F_s of the model = pinocchio's contact wrench
+        assert _rel(a1, a0) < 1e-8                       # the same motion
+        w = js[:, :6].T
+        assert _rel(w @ l1, w @ l0) < 1e-8               # the same net wrench on the base
+        # least weighted norm: l1 is orthogonal (in 1/weight) to every internal wrench (the null space of W)
+        _, sv, vt = np.linalg.svd(w)
+        internal = vt[np.sum(sv > 1e-9 * sv[0]):].T
+        assert np.abs(internal.T @ (l1 / weight)).max() < 1e-8 * max(1.0, np.abs(l1).max())
+        assert np.abs(internal.T @ (l0 / weight)).max() > 1e-3     # and l0 was not

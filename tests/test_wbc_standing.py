@@ -53,21 +53,56 @@ def test_standing_shoulder_reach(shoulder):
     assert np.asarray(r["wbc.infeasible[3]"]).max() == 0.0
 
 
-def test_standing_sinusoid_reach_does_not_fall():
-    """Fig. 2-3's sinusoid on the feet, 6 s: the robot stands (no fall, both soles in contact) through both
-    infeasible intervals, which are detected. Reported, not asserted: its CoM error (about 2 cm) and the soles'
-    creep (several mm) miss the 1 cm and 2 mm of the issue: holding the stretched arm sideways the left
-    shoulder's abduction needs more than its 22.3 N m -- gravity alone reaches 1.08 times it in those
-    postures -- and the plant clamps it."""
-    r = load_system(CONFIGS / "free_floating_reach_standing.toml").run(stop_time=6.0)
-    assert r.status == "ok", r.error
+def _intervals(flag, dt=0.001, gap=0.02):
+    """[start, end) times [s] of the runs of ``flag``, runs less than ``gap`` apart merged."""
+    edges = np.flatnonzero(np.diff(np.r_[0, np.asarray(flag, int), 0]))
+    out = []
+    for a, b in zip(edges[::2] * dt, edges[1::2] * dt):
+        if out and a - out[-1][1] < gap:
+            out[-1] = (out[-1][0], b)
+        else:
+            out.append((a, b))
+    return [(round(float(a), 3), round(float(b), 3)) for a, b in out]
+
+
+@pytest.fixture(scope="module")
+def sinusoid():
+    result = load_system(CONFIGS / "free_floating_reach_standing.toml").run(stop_time=6.0)
+    assert result.status == "ok", result.error
+    return result
+
+
+def test_standing_sinusoid_reach(sinusoid):
+    """Fig. 2-3's sinusoid on the feet, 6 s, through both infeasible intervals: no fall, both soles in contact
+    throughout, the CoM within 1 cm of its goal and neither sole slipping by 2 mm. Holding the stretched arm
+    out sideways needs more than the left shoulder's 22.3 N m (gravity alone reaches 1.08 times it): with
+    ``torque_limit`` the hand's level gives way there (torque_scale < 1) instead of the plant clamping the
+    torque under the CoM's level, which let the CoM go 2 cm (measured without it: 18-19 mm); the hand is back on
+    its goal once the goal comes back within reach."""
+    r = sinusoid
     assert np.asarray(r["robot.fallen"]).max() == 0.0
     assert np.asarray(r["robot.contacts[1]"])[1:].min() == 1.0 == np.asarray(r["robot.contacts[2]"])[1:].min()
-    flag = np.asarray(r["wbc.infeasible[2]"])
-    edges = np.flatnonzero(np.diff(np.r_[0.0, flag, 0.0]))
-    assert len(edges) // 2 >= 2
     com_err, slips = _figures(r)
+    assert com_err.max() < 0.01 and max(s.max() for s in slips) < 0.002
+    scale = np.asarray(r["wbc.torque_scale"])[1:]
+    cut = _intervals(scale < 0.999)
+    assert len([c for c in cut if c[1] - c[0] > 0.2]) >= 2    # the hand gave way twice, on each stretch
+    assert len(_intervals(np.asarray(r["wbc.infeasible[2]"])[1:] > 0.5)) >= 1
+    hand = _vec(r, "robot.left_hand_pose", 7)[1:, :3]
+    err = np.linalg.norm(hand - _vec(r, "wbc.left_hand_goal", 3)[1:], axis=1)
+    settled = slice(int(2.5 / 0.001), int(4.2 / 0.001))     # between the stretches, the goal within reach
+    assert err[settled].max() < 0.01
     tau = _vec(r, "wbc.tau", 32)
     over = (np.abs(tau) / talos.joint_limits().effort).max(axis=1) > 1.0
-    print(f"CoM error max {com_err.max() * 1000:.1f} mm, slip max {max(s.max() for s in slips) * 1000:.1f} mm, "
-          f"a torque past its effort limit in {over.mean():.0%} of the ticks")
+    print(f"CoM error max {com_err.max() * 1000:.2f} mm, slip max {max(s.max() for s in slips) * 1000:.2f} mm, "
+          f"hand within {err[settled].max() * 1000:.1f} mm between the stretches, scaled {cut} s, a torque past "
+          f"its effort limit in {over.mean():.1%} of the ticks")
+
+
+def test_standing_sinusoid_without_the_torque_limit_loses_the_com():
+    """The same reach with ``torque_limit`` 0 (paper 003's law as it is): the plant clamps the shoulder's torque
+    and the CoM is off by more than 1 cm -- what the limit is for."""
+    r = load_system(CONFIGS / "free_floating_reach_standing.toml").run(stop_time=1.5, set={"wbc.torque_limit": 0.0})
+    assert r.status == "ok", r.error
+    com_err, _ = _figures(r)
+    assert com_err.max() > 0.01

@@ -239,6 +239,7 @@ static void configure_model(cs_instance *inst, plant *s) {
     const double *p = inst->p;
     m->opt.timestep = p[CS_P_TIMESTEP];
     m->opt.integrator = p[CS_P_INTEGRATOR] > 0.5 ? mjINT_RK4 : mjINT_IMPLICITFAST;
+    for (int g = 0; g < m->ngeom; g++) m->geom_solref[2 * g] = p[CS_P_CONTACT_TIMECONST]; /* the contacts' stiffness */
     m->opt.gravity[0] = m->opt.gravity[1] = 0.0;
     m->opt.gravity[2] = p[CS_P_GRAVITY] > 0.5 ? -s->gravity : 0.0;
     int ground = p[CS_P_GROUND] > 0.5;

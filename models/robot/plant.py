@@ -103,6 +103,9 @@ def entity(model_dir: Path, name: str = "robot") -> Entity:
         parameter("q0", nj, "rad", "initial joint positions (default: half-sitting)", q0, -np.pi, np.pi,
                   tunable=False, elements=joints("rad")),
         parameter("base_xy", 2, "m", "initial base position on the ground", 0.0, -1e3, 1e3, tunable=False),
+        parameter("contact_timeconst", 1, "s", "time constant of the contacts' soft constraint (MuJoCo's solref[0], "
+                  "every geom): 0.02 is MuJoCo's default; a stiffer contact sinks and rocks less under a load and a "
+                  "moment (>= 2 timesteps)", 0.02, 0.002, 1.0, tunable=False),
         parameter("settle_time", 1, "s", "physics time the robot settles in its initial posture before the run "
                   "starts (0: none)", 2.0, 0.0, 60.0, tunable=False),
         parameter("hand_coupling", 2, "1", "1: the human's hand is welded (left, right)", 0.0, 0.0, 1.0),

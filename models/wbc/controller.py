@@ -68,6 +68,9 @@ class Spec:
     """joints no task uses that the top level holds at their posture (fixed rows above the slots): Talos'
     grippers, whose rest is their stop and whose 1 g m² would otherwise swing against it whenever the arm
     accelerates"""
+    torque_scaled: tuple[str, ...] = ("left_hand", "right_hand")
+    """the levels the effort limits scale down (parameter ``torque_limit``), with one share for all: the tasks
+    below the balance, whose torque can give way without the robot falling"""
 
 
 @dataclass(frozen=True)

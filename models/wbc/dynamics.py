@@ -234,6 +234,8 @@ class Support:
     """Λ_s⁻¹ as factorized (active rows J_s M⁻¹ J_sᵀ, +1 on the diagonal of inactive ones)"""
     factor: tuple
     """its Cholesky factor (L, 1/diag)"""
+    jac: cs.SX = None
+    """J_s [6k x nv] (inactive soles' rows zero)"""
 
     def solve(self, b: cs.SX) -> cs.SX:
         """Λ_s b."""
@@ -265,4 +267,31 @@ def support(dyn: Dynamics, soles: list[Task], active: list[cs.SX], acc_ref: list
     fac = la.cholesky(gram)
     rhs = cs.vertcat(*refs) - cs.vertcat(*rows_classical) + cs.mtimes(js, dyn.drift_solve)
     partial = Support(solved, dyn.generalize(js), cs.SX(), gram, fac)
-    return Support(solved, partial.generalized, partial.solve(rhs), gram, fac)
+    return Support(solved, partial.generalized, partial.solve(rhs), gram, fac, js)
+
+
+INTERNAL_LENGTH = 0.1
+"""ℓ [m] of :func:`internal_torque`: a sole's moment weighs as much as its force at this lever arm."""
+
+
+def contact_forces(sup: Support, inv_inertia: cs.SX, tau: cs.SX) -> cs.SX:
+    """F_s [6k], the soles' wrenches (linear then angular, world axes) the constraint takes for the torque Γ:
+    F_s = Λ_s (a_s − J̇_s ν + J_s M⁻¹ (h − S_qᵀ Γ)) = c_s − Λ_s J_s S̄_q A⁻¹ Γ (M⁻¹ S_qᵀ = S̄_q A⁻¹)."""
+    return sup.correction - sup.solve(cs.mtimes(sup.generalized, cs.mtimes(inv_inertia, tau)))
+
+
+def internal_torque(sup: Support, forces: cs.SX, active: list) -> cs.SX:
+    """ΔΓ = J_{s,q}ᵀ F_int [n]: the torque that removes the internal part F_int of the soles' wrenches F_s and
+    changes nothing else. W = J_{s,b}ᵀ [6 x 6k] maps the wrenches onto the base; the part of F_s that W
+    sees is kept as the distribution of least Σ |f|² + |m|²/ℓ², F_min = D Wᵀ (W D Wᵀ)⁻¹ W F_s with
+    D = diag(1, 1, 1, ℓ², ℓ², ℓ²) per sole, and F_int = F_s − F_min (W F_int = 0). Adding ΔΓ to Γ leaves the
+    accelerations as they are (S_qᵀ ΔΓ = J_sᵀ F_int, the ground takes it back) and makes the soles' wrenches
+    F_min: with one sole (or none) F_int = 0."""
+    js = sup.jac
+    w = js[:, 0:6].T
+    weight = [1.0] * 3 + [INTERNAL_LENGTH ** 2] * 3
+    d = cs.diag(cs.vertcat(*(weight * (js.size1() // 6))))
+    wd = cs.mtimes(w, d)
+    gram = la.add_diagonal(cs.mtimes(wd, w.T), 1 - cs.fmax(*active) if len(active) > 1 else 1 - active[0])
+    kept = cs.mtimes(wd.T, la.spd_solve(gram, cs.mtimes(w, forces)))
+    return cs.mtimes(js[:, 6:].T, forces - kept)

@@ -210,6 +210,19 @@ def project_lowest(solved: list, inv_inertia: cs.SX, torque: cs.SX) -> cs.SX:
     return out
 
 
+def torque_scale(fixed: cs.SX, scaled: cs.SX, limit: cs.SX) -> cs.SX:
+    """The largest s in [0, 1] with |fixed_j + s scaled_j| <= max(limit_j, |fixed_j|) for every joint j: the
+    share of the ``scaled`` levels' torque the effort limits leave once the ``fixed`` torque is applied. A joint
+    whose fixed torque alone passes its limit does not make it worse (s at most keeps its torque); with
+    ``limit`` <= 0 nowhere bounding, s = 1."""
+    s = cs.SX(1.0)
+    for j in range(fixed.numel()):
+        size = cs.fabs(scaled[j])
+        room = cs.fmax(limit[j], cs.fabs(fixed[j])) - cs.sign(scaled[j]) * fixed[j]
+        s = cs.fmin(s, cs.if_else(size > 1e-12, cs.fmin(cs.fmax(room / cs.fmax(size, 1e-300), 0.0), 1.0), 1.0))
+    return s
+
+
 def explicit(solved: list, inv_inertia: cs.SX) -> list[tuple[cs.SX, cs.SX]]:
     """For each level: (N_prev(k) [n x n], J̄_{k|prev} [n x m]), formed explicitly (eq. 33) for the tests."""
     n = inv_inertia.size1()

@@ -28,7 +28,7 @@ from ..robot import so3
 from ..robot.symbolic import SymbolicRobot
 from . import controller as ctl
 from . import hierarchy as hi
-from .dynamics import Dynamics
+from .dynamics import Dynamics, contact_forces, internal_torque
 
 
 @dataclass(frozen=True)
@@ -46,6 +46,8 @@ class RobotData:
     upper: np.ndarray
     damping: np.ndarray
     """[n] the plant's viscous joint damping [N m s/rad]"""
+    effort: np.ndarray
+    """[n] the joints' effort limits [N m] (URDF)"""
 
 
 @functools.cache
@@ -56,7 +58,7 @@ def talos_data() -> RobotData:
     limits = talos.joint_limits()
     damping = mjcf_options.per_joint(mjcf_options.JointDynamics().damping, talos.ACTUATED_JOINT_NAMES, "damping")
     return RobotData(model, dict(talos.FRAMES), talos.half_sitting(), talos.ACTUATED_JOINT_NAMES,
-                     limits.lower, limits.upper, damping)
+                     limits.lower, limits.upper, damping, limits.effort)
 
 
 def _pose_wxyz(q: np.ndarray) -> np.ndarray:
@@ -94,6 +96,7 @@ def _symbols(n: int, spec: ctl.Spec):
         "lower": S("lower", n), "upper": S("upper", n),
         "fric_gain": S("fric_gain"), "posture_gain": S("posture_gain"), "posture_ref": S("posture_ref", n),
         "posture_compensation": S("posture_compensation"),
+        "effort": S("effort", n), "torque_limit": S("torque_limit"), "internal_forces": S("internal_forces"),
     }
 
 
@@ -141,8 +144,16 @@ def control_function(data: RobotData, spec: ctl.Spec, prefix: str = "wbc") -> Wb
     for i, r in enumerate(rows):
         side[r] = placed[i] * side_rows[i]
     low = ctl.inertia_times(dyn, posture_acc - s["posture_compensation"] * model.joints.drift)
-    tau = sum((sv.torque for sv in solved), cs.SX(n, 1)) + hi.project_lowest(solved, dyn.inv_inertia, low)
     ops = solved[1:] if spec.jlc else solved
+    # the hands' levels take what the effort limits leave after the levels above them and the lowest one
+    scaled = sum((sv.torque for sv in ops if sv.name in spec.torque_scaled), cs.SX(n, 1))
+    fixed = (sum((sv.torque for sv in solved if sv.name not in spec.torque_scaled), cs.SX(n, 1))
+             + hi.project_lowest(solved, dyn.inv_inertia, low))
+    scale = cs.if_else(s["torque_limit"] > 0, hi.torque_scale(fixed, scaled, s["torque_limit"] * s["effort"]), 1.0)
+    tau = fixed + scale * scaled
+    if spec.soles:      # the soles' internal wrenches removed (internal_forces = 1)
+        forces = contact_forces(model.support, dyn.inv_inertia, tau)
+        tau = tau + s["internal_forces"] * internal_torque(model.support, forces, supports)
     feas = cs.vertcat(*[sv.feasibility for sv in ops])
     # the port: set when σ_min < ε (eq. 38 applies), cleared when σ_min ≥ 2ε (the level is back to eq. 36)
     infeasible = cs.vertcat(*[a * cs.if_else(cs.logic_or(sv.feasibility < s["threshold"][i],
@@ -153,8 +164,8 @@ def control_function(data: RobotData, spec: ctl.Spec, prefix: str = "wbc") -> Wb
     x = cs.vertcat(*[model.tasks[name].position for name in spec.tasks])
     names = ["q", "v", *s]
     control = cs.Function(f"{prefix}_control", [rob.q, rob.v, *s.values()],
-                          cs.cse([tau, feas, infeasible, side, x]), names,
-                          ["tau", "feasibility", "infeasible", "side", "x"])
+                          cs.cse([tau, feas, infeasible, side, x, scale]), names,
+                          ["tau", "feasibility", "infeasible", "side", "x", "torque_scale"])
     return WbcFunctions(control, levels_function(rob, dyn, spec, prefix))
 
 
@@ -232,6 +243,8 @@ def build_entity(data: RobotData, spec: ctl.Spec = ctl.Spec(), prefix: str = "wb
              f"{', '.join(spec.tasks)}", 0.0),
         port("jlc_violating", n, "1", "S_violating (eq. 42): +1 at the upper limit, -1 at the lower, 0 free", 0.0,
              elements=joints("1")),
+        port("torque_scale", 1, "1", "the share of the hands' levels' torque applied (1: all; below 1 the effort "
+             "limits, torque_limit times joint_effort, cut it)", 1.0),
     ]
     for name in spec.tasks:
         outputs += [port(f"{name}_x", 3, "m", f"{name} position, world frame (the model's, at the last tick)",
@@ -276,6 +289,14 @@ def build_entity(data: RobotData, spec: ctl.Spec = ctl.Spec(), prefix: str = "wb
         parameter("posture_ref", n, "rad", "posture of the spring", q0[7:], elements=joints("rad")),
         parameter("posture_compensation", 1, "1", "1: the lowest level compensates the joint drift d_q",
                   0.0, 0.0, 1.0),
+        parameter("joint_effort", n, "N.m", "the joints' effort limits (URDF)", data.effort, 0.0, 1e6,
+                  elements=joints("N.m")),
+        parameter("torque_limit", 1, "1", "r > 0: the hands' levels are scaled down so that no joint's torque "
+                  "passes r times its effort (nor what the levels above and the lowest give it); 0: off, as "
+                  "paper 003", 0.0, 0.0, 10.0),
+        parameter("internal_forces", 1, "1", "1: with both soles in support, the torque that squeezes or twists "
+                  "them against each other (their internal wrench) is removed, the ground's wrench split at least "
+                  "norm; 0: as it comes (paper 003's robot floats)", 0.0, 0.0, 1.0),
     ]
 
     U = Layout([(pt.name, pt.size, pt.description) for pt in inputs])
@@ -283,7 +304,8 @@ def build_entity(data: RobotData, spec: ctl.Spec = ctl.Spec(), prefix: str = "wb
     P = Layout([(pr.name, pr.size, pr.description) for pr in params])
     X = Layout([
         ("tau", n, "torques of the last tick"), ("feasibility", nt, ""), ("infeasible", nt, ""),
-        ("side", n, "S_violating of the last tick"), ("x", 3 * nt, "task positions"),
+        ("side", n, "S_violating of the last tick"), ("torque_scale", 1, "the hands' share of the last tick"),
+        ("x", 3 * nt, "task positions"),
         ("goal", 3 * nt, "task goals"), ("anchor", 3 * nt, "task positions at the first tick"),
         ("started", 1, "1 after the first tick"),
     ])
@@ -314,23 +336,26 @@ def build_entity(data: RobotData, spec: ctl.Spec = ctl.Spec(), prefix: str = "wb
     def per_task(key):
         return cs.vertcat(*[ps[f"{name}_{key}"] for name in spec.tasks])
 
-    tau, feas, infeasible, side, xpos = fns.control(
+    tau, feas, infeasible, side, xpos, scale = fns.control(
         q, v, ps["gravity"], ps["joint_damping"], supports, ps["support_damping"], goal, cs.vertcat(*vels), cs.vertcat(*accs),
         cs.vertcat(*[us[f"{name}_active"] for name in spec.tasks]), per_task("kp"), per_task("kv"),
         per_task("vmax"), per_task("threshold"), xs["infeasible"], xs["side"], ps["jlc"], ps["jlc_margin"], ps["jlc_lookahead"],
         ps["jlc_kp"], ps["jlc_kv"], ps["jlc_vmax"], ps["joint_lower"], ps["joint_upper"], ps["fric_gain"],
-        ps["posture_gain"], ps["posture_ref"], ps["posture_compensation"])
-    x_next = X.pack(xs, tau=tau, feasibility=feas, infeasible=infeasible, side=side, x=xpos, goal=goal,
+        ps["posture_gain"], ps["posture_ref"], ps["posture_compensation"], ps["joint_effort"], ps["torque_limit"],
+        ps["internal_forces"])
+    x_next = X.pack(xs, tau=tau, feasibility=feas, infeasible=infeasible, side=side, torque_scale=scale, x=xpos, goal=goal,
                     anchor=anchor, started=[cs.SX(1.0)])
     # dense: a structural zero (the held joints' S_violating) would make casadi's C write a compressed vector
     step = cs.Function(f"{prefix}_step", [t, h, x, u, p], cs.cse([cs.densify(x_next)]), ["t", "h", "x", "u", "p"],
                        ["x_next"])
-    ys = [xs["tau"], xs["feasibility"], xs["infeasible"], xs["side"]]
+    ys = [xs["tau"], xs["feasibility"], xs["infeasible"], xs["side"], xs["torque_scale"]]
     for i in range(nt):
         ys += [xs["x"][3 * i:3 * i + 3], xs["goal"][3 * i:3 * i + 3]]
     output = cs.Function(f"{prefix}_output", [t, x, u, p], [cs.densify(cs.vertcat(*ys))], ["t", "x", "u", "p"],
                          ["y"])
-    init = cs.Function(f"{prefix}_init", [p], [cs.densify(cs.SX(X.size, 1))], ["p"], ["x0"])
+    x0 = cs.SX(X.size, 1)
+    x0[X.slices["torque_scale"].start] = 1.0
+    init = cs.Function(f"{prefix}_init", [p], [cs.densify(x0)], ["p"], ["x0"])
     from . import __doc__ as package_doc
 
     return Entity(

@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from .controller import DEMAND_DAMPING, Spec
+from .dynamics import INTERNAL_LENGTH
 
 
 @dataclass
@@ -88,12 +89,12 @@ class NumpyWbc:
         lam = np.linalg.inv(gram)
         null = np.eye(self.nv) - minv @ js.T @ lam @ js                  # N_s
         corr = lam @ (acc_ref - classical + js @ u)
-        return null, minv @ js.T, corr
+        return null, minv @ js.T, corr, js, lam, minv
 
     def supported(self, task: TaskModel, sup, sbar) -> TaskModel:
         if sup is None:
             return task
-        null, solved, corr = sup
+        null, solved, corr = sup[:3]
         return TaskModel(task.position, task.jac_sys, task.jac_sys @ null @ sbar,
                          task.drift + task.jac_sys @ solved @ corr, task.rate)
 
@@ -228,15 +229,35 @@ class NumpyWbc:
         solved, null = self.hierarchy(lv, inv)
         acc = kpost * (p["posture_ref"] - qj) - kf * qd - float(p["posture_compensation"][0]) * joints.drift
         low = (mass @ (sbar @ acc))[6:]                                    # A acc
-        tau = sum(rec["torque"] for rec in solved) + null.T @ low
         ops = solved[1:] if spec.jlc else solved
+        names = (["jlc"] if spec.jlc else []) + list(spec.tasks)
+        scaled = sum((rec["torque"] for name, rec in zip(names, solved) if name in spec.torque_scaled), np.zeros(n))
+        fixed = sum((rec["torque"] for name, rec in zip(names, solved) if name not in spec.torque_scaled),
+                    np.zeros(n)) + null.T @ low
+        ratio = float(p["torque_limit"][0])
+        scale = 1.0
+        if ratio > 0:
+            limit = ratio * p["joint_effort"]
+            for j in range(n):
+                if abs(scaled[j]) > 1e-12:
+                    room = max(limit[j], abs(fixed[j])) - np.sign(scaled[j]) * fixed[j]
+                    scale = min(scale, min(max(room / abs(scaled[j]), 0.0), 1.0))
+        tau = fixed + scale * scaled
+        if spec.soles and float(p["internal_forces"][0]) > 0:
+            _, _, corr, js, lam, minv = sup
+            forces = corr - lam @ js @ minv @ np.r_[np.zeros(6), tau]          # F_s for Γ
+            w = js[:, :6].T
+            d = np.diag(np.tile([1.0] * 3 + [INTERNAL_LENGTH ** 2] * 3, len(spec.soles)))
+            gram = w @ d @ w.T + (1.0 - max(supports)) * np.eye(6)
+            kept = d @ w.T @ np.linalg.solve(gram, w @ forces)
+            tau = tau + float(p["internal_forces"][0]) * js[:, 6:].T @ (forces - kept)
         feas = np.array([rec["feasibility"] for rec in ops])
         prev = np.zeros(len(ops)) if infeasible_prev is None else infeasible_prev
         eps = [float(p[f"{name}_threshold"][0]) for name in spec.tasks]
         infeasible = np.array([a * float(rec["feasibility"] < e or (pr > 0.5 and rec["feasibility"] < 2 * e))
                                for a, rec, e, pr in zip(active, ops, eps, prev)])
         x = np.concatenate([tasks[name].position for name in spec.tasks])
-        return tau, feas, infeasible, side, x
+        return tau, feas, infeasible, side, x, scale
 
     def step(self, entity, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
         """The kernel's step(t, h, x, u, p) in numpy: the next state."""
@@ -258,9 +279,9 @@ class NumpyWbc:
             anchor = np.concatenate([data.com[0] if t == "com" else data.oMf[self.ids[t]].translation
                                      for t in spec.tasks])
         goals = [us[f"{t}_ref"] + ps[f"{t}_relative"][0] * anchor[3 * i:3 * i + 3] for i, t in enumerate(spec.tasks)]
-        tau, feas, infeasible, side, xpos = self.control(
+        tau, feas, infeasible, side, xpos, scale = self.control(
             q, v, ps, xs["side"], goals, [us[f"{t}_ref_vel"] for t in spec.tasks],
             [us[f"{t}_ref_acc"] for t in spec.tasks], [us[f"{t}_active"][0] for t in spec.tasks],
             [us[f"{s}_support"][0] for s, _ in spec.soles], xs["infeasible"])
-        return X.pack(xs, tau=tau, feasibility=feas, infeasible=infeasible, side=side, x=xpos,
+        return X.pack(xs, tau=tau, feasibility=feas, infeasible=infeasible, side=side, torque_scale=[scale], x=xpos,
                       goal=np.concatenate(goals), anchor=anchor, started=[1.0])
