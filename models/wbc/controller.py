@@ -140,14 +140,14 @@ def solve(model: Model, spec: Spec, selection: cs.SX, slot_active: list, jlc_ref
     for name, on, ref, eps in zip(spec.tasks, task_active, task_refs, thresholds):
         t = model.tasks[name]
         out.append(hi.Level(name, t.jac, t.drift, ref, [on] * t.jac.size1(), True, eps, weighted(model, name)))
-    return hi.solve(out, model.dyn.inv_inertia)
+    return hi.solve(out, model.dyn.inv_inertia_times, model.dyn.n)
 
 
 def weighted(model: Model, name: str) -> cs.SX:
     """G = J A⁻¹ of an operational task, computed once for the hierarchy and the release test."""
     cache = model.__dict__.setdefault("_weighted", {})
     if name not in cache:
-        cache[name] = cs.mtimes(model.tasks[name].jac, model.dyn.inv_inertia)
+        cache[name] = model.dyn.inv_inertia_times(model.tasks[name].jac.T).T
     return cache[name]
 
 
@@ -158,7 +158,6 @@ def inertia_times(dyn: Dynamics, x: cs.SX) -> cs.SX:
 
 def demand(model: Model, spec: Spec, task_active: list, task_refs: list) -> cs.SX:
     """Σ_k J̄_k (ẍ_ref(k) − d_k) over the active operational tasks without the JLC (the release test)."""
-    inv = model.dyn.inv_inertia
     out = cs.SX(model.dyn.n, 1)
     for name, on, ref in zip(spec.tasks, task_active, task_refs):
         t = model.tasks[name]

@@ -152,6 +152,11 @@ class Dynamics:
                     out[b, a] = acc
         return out
 
+    def inv_inertia_times(self, x: cs.SX) -> cs.SX:
+        """A⁻¹ x [n x k] for x [n x k], by the tree factorization (M⁻¹ (0, x), joint rows) without forming A⁻¹:
+        about 2 nnz(L) + nv operations per column instead of n² for the product with an explicit A⁻¹."""
+        return self.factor.solve(cs.vertcat(cs.SX(6, x.size2()), x))[6:, :]
+
     @functools.cached_property
     def _velocity_effects(self) -> cs.SX:
         """b_sys (RNEA without gravity at zero acceleration) plus the joints' viscous damping."""
@@ -274,10 +279,12 @@ INTERNAL_LENGTH = 0.1
 """ℓ [m] of :func:`internal_torque`: a sole's moment weighs as much as its force at this lever arm."""
 
 
-def contact_forces(sup: Support, inv_inertia: cs.SX, tau: cs.SX) -> cs.SX:
+def contact_forces(sup: Support, inv_inertia, tau: cs.SX) -> cs.SX:
     """F_s [6k], the soles' wrenches (linear then angular, world axes) the constraint takes for the torque Γ:
-    F_s = Λ_s (a_s − J̇_s ν + J_s M⁻¹ (h − S_qᵀ Γ)) = c_s − Λ_s J_s S̄_q A⁻¹ Γ (M⁻¹ S_qᵀ = S̄_q A⁻¹)."""
-    return sup.correction - sup.solve(cs.mtimes(sup.generalized, cs.mtimes(inv_inertia, tau)))
+    F_s = Λ_s (a_s − J̇_s ν + J_s M⁻¹ (h − S_qᵀ Γ)) = c_s − Λ_s J_s S̄_q A⁻¹ Γ (M⁻¹ S_qᵀ = S̄_q A⁻¹);
+    ``inv_inertia`` A⁻¹ as a matrix or as a function x -> A⁻¹ x."""
+    acc = inv_inertia(tau) if callable(inv_inertia) else cs.mtimes(inv_inertia, tau)
+    return sup.correction - sup.solve(cs.mtimes(sup.generalized, acc))
 
 
 def internal_torque(sup: Support, forces: cs.SX, active: list) -> cs.SX:

@@ -156,16 +156,23 @@ def _mask_rows(mat: cs.SX, active: list) -> cs.SX:
     return cs.vertcat(*[active[i] * mat[i, :] for i in range(mat.size1())])
 
 
-def solve(levels: list[Level], inv_inertia: cs.SX) -> list[Solved]:
-    """The hierarchy of the module docstring; each level's quantities, the torques included."""
-    n = inv_inertia.size1()
+def _times(inv_inertia, x: cs.SX) -> cs.SX:
+    """A⁻¹ x, with A⁻¹ given as a matrix or as a function x -> A⁻¹ x."""
+    return inv_inertia(x) if callable(inv_inertia) else cs.mtimes(inv_inertia, x)
+
+
+def solve(levels: list[Level], inv_inertia, n: int | None = None) -> list[Solved]:
+    """The hierarchy of the module docstring; each level's quantities, the torques included. ``inv_inertia``:
+    A⁻¹ [n x n], or a function x -> A⁻¹ x with the joint count ``n``."""
+    n = inv_inertia.size1() if n is None else n
     done: list[Solved] = []
     total = cs.SX(n, 1)
     for lv in levels:
         m = lv.jac.size1()
         jac, drift, ref = (_mask_rows(lv.jac, lv.active), _mask_rows(lv.drift, lv.active),
                            _mask_rows(lv.acc_ref, lv.active))
-        g = _mask_rows(lv.weighted, lv.active) if lv.weighted is not None else cs.mtimes(jac, inv_inertia)  # J_k A⁻¹
+        g = (_mask_rows(lv.weighted, lv.active) if lv.weighted is not None
+             else _times(inv_inertia, jac.T).T)                       # J_k A⁻¹ (A⁻¹ symmetric)
         ext = jac
         for s in done:                                                # J_k N_prev(k) = J_k − Σ (G_k J̄_i) J_i
             ext = ext - cs.mtimes(cs.mtimes(cs.mtimes(g, s.extended.T), s.inertia), s.extended)
@@ -203,7 +210,7 @@ def solve(levels: list[Level], inv_inertia: cs.SX) -> list[Solved]:
 
 def project_lowest(solved: list, inv_inertia: cs.SX, torque: cs.SX) -> cs.SX:
     """N_Kᵀ Γ_low: a torque in the null space of every level (eq. 19, 26)."""
-    acc = cs.mtimes(inv_inertia, torque)
+    acc = _times(inv_inertia, torque)
     out = torque
     for s in solved:
         out = out - cs.mtimes(s.extended.T, cs.mtimes(s.inertia, cs.mtimes(s.extended, acc)))

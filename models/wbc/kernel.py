@@ -148,11 +148,11 @@ def control_function(data: RobotData, spec: ctl.Spec, prefix: str = "wbc") -> Wb
     # the hands' levels take what the effort limits leave after the levels above them and the lowest one
     scaled = sum((sv.torque for sv in ops if sv.name in spec.torque_scaled), cs.SX(n, 1))
     fixed = (sum((sv.torque for sv in solved if sv.name not in spec.torque_scaled), cs.SX(n, 1))
-             + hi.project_lowest(solved, dyn.inv_inertia, low))
+             + hi.project_lowest(solved, dyn.inv_inertia_times, low))
     scale = cs.if_else(s["torque_limit"] > 0, hi.torque_scale(fixed, scaled, s["torque_limit"] * s["effort"]), 1.0)
     tau = fixed + scale * scaled
     if spec.soles:      # the soles' internal wrenches removed (internal_forces = 1)
-        forces = contact_forces(model.support, dyn.inv_inertia, tau)
+        forces = contact_forces(model.support, dyn.inv_inertia_times, tau)
         tau = tau + s["internal_forces"] * internal_torque(model.support, forces, supports)
     feas = cs.vertcat(*[sv.feasibility for sv in ops])
     # the port: set when σ_min < ε (eq. 38 applies), cleared when σ_min ≥ 2ε (the level is back to eq. 36)
