@@ -402,10 +402,12 @@ def test_fmi3_libcosim_cannot_load_fmi3(name):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_fmi3_ecos_reads_scalars_but_not_arrays(reference, capfd, name):
-    """Ecos' partial FMI 3.0: it runs every FMU and gives FMPy's scalar outputs, but an array is one value to it:
-    no element can be named, and it asks fmi3GetFloat64 for one value per variable, which the FMU refuses
-    (logged; Ecos ignores the status and hands back 0.0, or, where the values of a batch of variables fit,
-    an array's elements in the places of the next variables)."""
+    """Ecos' partial FMI 3.0: it runs every FMU, but an array is one value to it: no element can be named, and
+    after each step it asks fmi3GetFloat64 for one value per variable, which the FMU refuses (logged; Ecos
+    ignores the status and hands back 0.0, or, where the values of a batch of variables fit, an array's
+    elements in the places of the next variables). Every FMU here has arrays, so Ecos gives FMPy's scalars at
+    the start (read before the first step) and 0.0 after it, which is FMPy's value only where that is 0 (not
+    the wbc's torque_scale, 1.0)."""
     pytest.importorskip("ecospy", reason="ecospy (pip) is not installed")
     from ecospy import EcosLib
 
@@ -428,7 +430,12 @@ def test_fmi3_ecos_reads_scalars_but_not_arrays(reference, capfd, name):
         run = run_ecos(_fmu(name, 3), {}, scalars, on_init=probe)
     finally:
         EcosLib.set_log_level("warn")
-    assert_same(run, ref, "ecos", time_atol=1e-12, names=scalars)
+    assert arrays
+    np.testing.assert_allclose(run.time, ref.time, rtol=0, atol=1e-12)
+    for s in scalars:
+        got, want = run.values[s], ref.values[s]
+        np.testing.assert_allclose(got[0], want[0], rtol=RTOL, atol=ATOL, err_msg=f"ecos: {s} at the start")
+        assert np.all(np.isclose(got[1:], want[1:], rtol=RTOL, atol=ATOL) | (got[1:] == 0.0)), s
     assert unnamed == [True] * len(arrays)
     if arrays:
         captured = capfd.readouterr()
