@@ -308,7 +308,7 @@ def test_removing_the_internal_wrench_changes_only_the_internal_wrench():
     on = [cs.SX(1.0), cs.SX(1.0)]
     model = ctl.build_model(dyn, spec, on, cs.SX(0.0))
     tau = cs.SX.sym("tau", dyn.n)
-    forces = contact_forces(model.support, dyn.inv_inertia, tau)
+    forces = contact_forces(model.support, dyn, tau)
     f = cs.Function("f", [rob.q, rob.v, tau], [forces, internal_torque(model.support, forces, on)])
     pm, pd = data.model, data.model.createData()
     frames = [pm.getFrameId(data.frames[key]) for _, key in spec.soles]

@@ -239,7 +239,7 @@ class Support:
     """Λ_s⁻¹ as factorized (active rows J_s M⁻¹ J_sᵀ, +1 on the diagonal of inactive ones)"""
     factor: tuple
     """its Cholesky factor (L, 1/diag)"""
-    jac: cs.SX = None
+    jac: cs.SX
     """J_s [6k x nv] (inactive soles' rows zero)"""
 
     def solve(self, b: cs.SX) -> cs.SX:
@@ -271,7 +271,7 @@ def support(dyn: Dynamics, soles: list[Task], active: list[cs.SX], acc_ref: list
     gram = la.add_diagonal(cs.mtimes(js, solved), [1 - m for m in masks])
     fac = la.cholesky(gram)
     rhs = cs.vertcat(*refs) - cs.vertcat(*rows_classical) + cs.mtimes(js, dyn.drift_solve)
-    partial = Support(solved, dyn.generalize(js), cs.SX(), gram, fac)
+    partial = Support(solved, dyn.generalize(js), cs.SX(), gram, fac, js)
     return Support(solved, partial.generalized, partial.solve(rhs), gram, fac, js)
 
 
@@ -279,12 +279,10 @@ INTERNAL_LENGTH = 0.1
 """ℓ [m] of :func:`internal_torque`: a sole's moment weighs as much as its force at this lever arm."""
 
 
-def contact_forces(sup: Support, inv_inertia, tau: cs.SX) -> cs.SX:
+def contact_forces(sup: Support, dyn: Dynamics, tau: cs.SX) -> cs.SX:
     """F_s [6k], the soles' wrenches (linear then angular, world axes) the constraint takes for the torque Γ:
-    F_s = Λ_s (a_s − J̇_s ν + J_s M⁻¹ (h − S_qᵀ Γ)) = c_s − Λ_s J_s S̄_q A⁻¹ Γ (M⁻¹ S_qᵀ = S̄_q A⁻¹);
-    ``inv_inertia`` A⁻¹ as a matrix or as a function x -> A⁻¹ x."""
-    acc = inv_inertia(tau) if callable(inv_inertia) else cs.mtimes(inv_inertia, tau)
-    return sup.correction - sup.solve(cs.mtimes(sup.generalized, acc))
+    F_s = Λ_s (a_s − J̇_s ν + J_s M⁻¹ (h − S_qᵀ Γ)) = c_s − Λ_s J_s S̄_q A⁻¹ Γ (M⁻¹ S_qᵀ = S̄_q A⁻¹)."""
+    return sup.correction - sup.solve(cs.mtimes(sup.generalized, dyn.inv_inertia_times(tau)))
 
 
 def internal_torque(sup: Support, forces: cs.SX, active: list) -> cs.SX:
@@ -299,6 +297,9 @@ def internal_torque(sup: Support, forces: cs.SX, active: list) -> cs.SX:
     weight = [1.0] * 3 + [INTERNAL_LENGTH ** 2] * 3
     d = cs.diag(cs.vertcat(*(weight * (js.size1() // 6))))
     wd = cs.mtimes(w, d)
-    gram = la.add_diagonal(cs.mtimes(wd, w.T), 1 - cs.fmax(*active) if len(active) > 1 else 1 - active[0])
+    any_on = active[0]
+    for on in active[1:]:
+        any_on = cs.fmax(any_on, on)
+    gram = la.add_diagonal(cs.mtimes(wd, w.T), 1 - any_on)
     kept = cs.mtimes(wd.T, la.spd_solve(gram, cs.mtimes(w, forces)))
     return cs.mtimes(js[:, 6:].T, forces - kept)

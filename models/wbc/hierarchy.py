@@ -220,8 +220,7 @@ def project_lowest(solved: list, inv_inertia: cs.SX, torque: cs.SX) -> cs.SX:
 def torque_scale(fixed: cs.SX, scaled: cs.SX, limit: cs.SX) -> cs.SX:
     """The largest s in [0, 1] with |fixed_j + s scaled_j| <= max(limit_j, |fixed_j|) for every joint j: the
     share of the ``scaled`` levels' torque the effort limits leave once the ``fixed`` torque is applied. A joint
-    whose fixed torque alone passes its limit does not make it worse (s at most keeps its torque); with
-    ``limit`` <= 0 nowhere bounding, s = 1."""
+    whose fixed torque alone passes its limit does not make it worse (s at most keeps its torque)."""
     s = cs.SX(1.0)
     for j in range(fixed.numel()):
         size = cs.fabs(scaled[j])

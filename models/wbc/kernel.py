@@ -152,7 +152,7 @@ def control_function(data: RobotData, spec: ctl.Spec, prefix: str = "wbc") -> Wb
     scale = cs.if_else(s["torque_limit"] > 0, hi.torque_scale(fixed, scaled, s["torque_limit"] * s["effort"]), 1.0)
     tau = fixed + scale * scaled
     if spec.soles:      # the soles' internal wrenches removed (internal_forces = 1)
-        forces = contact_forces(model.support, dyn.inv_inertia_times, tau)
+        forces = contact_forces(model.support, dyn, tau)
         tau = tau + s["internal_forces"] * internal_torque(model.support, forces, supports)
     feas = cs.vertcat(*[sv.feasibility for sv in ops])
     # the port: set when σ_min < ε (eq. 38 applies), cleared when σ_min ≥ 2ε (the level is back to eq. 36)
